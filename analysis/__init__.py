@@ -1,0 +1,1 @@
+"""Analysis of swarm-des results and graphs: topology, convergence, plots, animation."""

@@ -1,0 +1,1 @@
+"""Formation protocols of swarm-des: event-driven robot behaviours on the kernel's API."""

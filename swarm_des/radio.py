@@ -1,0 +1,264 @@
+"""The radio: broadcast and unicast within range, latency, loss, duplication, partitions.
+
+A send looks up the receivers in range *at send time*. Each copy is then decided on its
+own: cut by a partition, lost with the loss probability, or scheduled for delivery after
+a latency drawn from the model (and, with the duplication probability, delivered a second
+time after an independent latency). A delivery is one scheduled simpy event whose
+callback calls the receiver's handler; there is no process per message.
+
+Counting, per message kind and in total::
+
+    copies + duplicated == delivered + lost
+
+where ``copies`` is the number of (message, receiver) pairs the sends reached, and
+``lost`` counts copies or deliveries that never reached a handler (loss, partition,
+receiver crashed or asleep).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from simpy.events import Timeout
+
+from swarm_des.latency import parse_latency
+from swarm_des.rng import BufferedUniform
+
+if TYPE_CHECKING:
+    import simpy
+
+    from swarm_des.config import SwarmConfig
+    from swarm_des.world import World
+
+__all__ = ["DeliveryRecord", "MessageCounters", "Radio"]
+
+LOSS_REASONS = ("loss", "partition", "range", "crashed", "asleep")
+
+
+@dataclass
+class MessageCounters:
+    """Message counts, in total and by kind (the message's class name)."""
+
+    sent: int = 0
+    copies: int = 0
+    delivered: int = 0
+    lost: int = 0
+    duplicated: int = 0
+    lost_by_reason: dict[str, int] = field(default_factory=lambda: dict.fromkeys(LOSS_REASONS, 0))
+    by_kind: dict[str, dict[str, int]] = field(default_factory=dict)
+
+    def kind(self, name: str) -> dict[str, int]:
+        """The per-kind counter dict for ``name``, created on first use."""
+        entry = self.by_kind.get(name)
+        if entry is None:
+            entry = self.by_kind[name] = dict.fromkeys(
+                ("sent", "copies", "delivered", "lost", "duplicated"), 0
+            )
+        return entry
+
+    def as_dict(self) -> dict[str, Any]:
+        """A JSON-ready copy, kinds in sorted order."""
+        return {
+            "sent": self.sent,
+            "copies": self.copies,
+            "delivered": self.delivered,
+            "lost": self.lost,
+            "duplicated": self.duplicated,
+            "lost_by_reason": dict(self.lost_by_reason),
+            "by_kind": {k: dict(v) for k, v in sorted(self.by_kind.items())},
+        }
+
+
+@dataclass(frozen=True, slots=True)
+class DeliveryRecord:
+    """One copy's fate, kept only when the radio's message log is on (tests, debugging)."""
+
+    msg_id: int
+    kind: str
+    sender: int
+    receiver: int
+    sent_at: float
+    time: float
+    outcome: str  # "delivered" or a loss reason
+    duplicate: bool
+
+
+class Radio:
+    """Message transport between robots.
+
+    Parameters
+    ----------
+    env : simpy.Environment
+    world : World
+        For range look-ups at send time.
+    config : SwarmConfig
+    rng : numpy.random.Generator
+        The radio's own stream (loss, duplication and latency draws).
+    deliver : callable
+        ``deliver(receiver, sender, msg) -> str | None``; returns a loss reason if the
+        receiver could not take the message (crashed, asleep), else None.
+    log : bool
+        Keep a :class:`DeliveryRecord` for every copy (memory grows with traffic).
+    """
+
+    def __init__(
+        self,
+        env: simpy.Environment,
+        world: World,
+        config: SwarmConfig,
+        rng: np.random.Generator,
+        deliver: Callable[[int, int, Any], str | None],
+        log: bool = False,
+    ) -> None:
+        self.env = env
+        self.world = world
+        self.range = config.comm_range
+        self.loss = config.radio.loss
+        self.duplication = config.radio.duplication
+        self.latency = parse_latency(config.radio.latency)
+        self.partitions = config.faults.partitions
+        self._uniform = BufferedUniform(rng)
+        self._lat_rng = rng
+        self._lat_buf: list[float] = []
+        self._lat_i = 0
+        self._deliver = deliver
+        self.counters = MessageCounters()
+        self.log: list[DeliveryRecord] | None = [] if log else None
+        self._next_id = 0
+
+    def _latency(self) -> float:
+        i = self._lat_i
+        if i >= len(self._lat_buf):
+            self._lat_buf = self.latency.sample(self._lat_rng, 4096).tolist()
+            i = 0
+        self._lat_i = i + 1
+        return self._lat_buf[i]
+
+    # -- sending -----------------------------------------------------------------------
+    def broadcast(self, sender: int, msg: Any) -> int:
+        """Send ``msg`` to every robot within range of ``sender``; return the copy count."""
+        now = self.env.now
+        ids, _ = self.world.within(sender, now, self.range)
+        kind = self._count_send(msg, len(ids))
+        msg_id = self._next_id
+        self._next_id += 1
+        for j in ids.tolist():
+            self._copy(msg_id, kind, sender, j, msg, now)
+        return len(ids)
+
+    def unicast(self, sender: int, receiver: int, msg: Any) -> bool:
+        """Send ``msg`` to ``receiver``; return whether it was in range at send time."""
+        now = self.env.now
+        kind = self._count_send(msg, 1)
+        msg_id = self._next_id
+        self._next_id += 1
+        sx, sy = self.world.position(sender, now)
+        rx, ry = self.world.position(receiver, now)
+        dx, dy = rx - sx, ry - sy
+        if receiver == sender or dx * dx + dy * dy > self.range * self.range:
+            self._lose(kind, "range", msg_id, sender, receiver, msg, now, False)
+            return False
+        self._copy(msg_id, kind, sender, receiver, msg, now)
+        return True
+
+    def _count_send(self, msg: Any, copies: int) -> dict[str, int]:
+        c = self.counters
+        kind = c.kind(type(msg).__name__)
+        c.sent += 1
+        kind["sent"] += 1
+        c.copies += copies
+        kind["copies"] += copies
+        return kind
+
+    def _copy(
+        self, msg_id: int, kind: dict[str, int], sender: int, receiver: int, msg: Any, now: float
+    ) -> None:
+        for part in self.partitions:
+            if part.cuts(sender, receiver, now):
+                self._lose(kind, "partition", msg_id, sender, receiver, msg, now, False)
+                return
+        if self.loss and self._uniform.next() < self.loss:
+            self._lose(kind, "loss", msg_id, sender, receiver, msg, now, False)
+            return
+        self._schedule(msg_id, kind, sender, receiver, msg, now, False)
+        if self.duplication and self._uniform.next() < self.duplication:
+            self.counters.duplicated += 1
+            kind["duplicated"] += 1
+            self._schedule(msg_id, kind, sender, receiver, msg, now, True)
+
+    def _schedule(
+        self,
+        msg_id: int,
+        kind: dict[str, int],
+        sender: int,
+        receiver: int,
+        msg: Any,
+        sent_at: float,
+        duplicate: bool,
+    ) -> None:
+        event = Timeout(self.env, self._latency())
+        event.callbacks.append(
+            lambda _e: self._arrive(msg_id, kind, sender, receiver, msg, sent_at, duplicate)
+        )
+
+    def _arrive(
+        self,
+        msg_id: int,
+        kind: dict[str, int],
+        sender: int,
+        receiver: int,
+        msg: Any,
+        sent_at: float,
+        duplicate: bool,
+    ) -> None:
+        reason = self._deliver(receiver, sender, msg)
+        if reason is not None:
+            self._lose(kind, reason, msg_id, sender, receiver, msg, sent_at, duplicate)
+            return
+        self.counters.delivered += 1
+        kind["delivered"] += 1
+        if self.log is not None:
+            self.log.append(
+                DeliveryRecord(
+                    msg_id,
+                    type(msg).__name__,
+                    sender,
+                    receiver,
+                    sent_at,
+                    self.env.now,
+                    "delivered",
+                    duplicate,
+                )
+            )
+
+    def _lose(
+        self,
+        kind: dict[str, int],
+        reason: str,
+        msg_id: int,
+        sender: int,
+        receiver: int,
+        msg: Any,
+        sent_at: float,
+        duplicate: bool,
+    ) -> None:
+        c = self.counters
+        c.lost += 1
+        kind["lost"] += 1
+        c.lost_by_reason[reason] += 1
+        if self.log is not None:
+            self.log.append(
+                DeliveryRecord(
+                    msg_id,
+                    type(msg).__name__,
+                    sender,
+                    receiver,
+                    sent_at,
+                    self.env.now,
+                    reason,
+                    duplicate,
+                )
+            )

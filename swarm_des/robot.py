@@ -1,0 +1,336 @@
+"""The robot process and :class:`RobotContext`, the only surface protocols touch.
+
+A robot's life: asleep for a dormant time drawn from ``config.dormant`` (its protocol's
+``on_init`` runs at t=0 and may already set a velocity), then awake: ``on_start``, then a
+control tick every period at its own random phase with jitter. Messages and timers call
+their handlers as they arrive. A crash stops everything at once: no more handlers, no
+motion, messages to it are lost.
+
+Protocols are duck-typed: any object with some of ``on_init``, ``on_start``, ``on_tick``,
+``on_message``, ``on_timer``, ``on_neighbours_changed``. The kernel never imports them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from simpy.events import Timeout
+
+from swarm_des.errors import ProtocolError
+from swarm_des.world import Neighbour, Wall
+
+if TYPE_CHECKING:
+    import simpy
+
+    from swarm_des.config import SwarmConfig
+    from swarm_des.simulation import Simulation
+
+__all__ = ["RobotContext", "Timer"]
+
+
+def _noop(*_args: Any) -> None:
+    return None
+
+
+class Timer:
+    """Handle of a pending timer; :meth:`cancel` stops it from firing."""
+
+    __slots__ = ("name", "data", "due", "cancelled")
+
+    def __init__(self, name: str, data: Any, due: float) -> None:
+        self.name = name
+        self.data = data
+        self.due = due
+        self.cancelled = False
+
+    def cancel(self) -> None:
+        """Stop the timer from firing (idempotent)."""
+        self.cancelled = True
+
+
+class RobotContext:
+    """One robot as its protocol sees it.
+
+    Attributes
+    ----------
+    id : int
+        The robot's id.
+    rng : numpy.random.Generator
+        The robot's own random stream.
+    config : SwarmConfig
+        Design parameters every robot is built with (ranges, period, swarm size).
+    protocol : object
+        The robot's protocol instance (read by observers, never by other robots).
+    """
+
+    __slots__ = (
+        "id",
+        "rng",
+        "config",
+        "protocol",
+        "asleep",
+        "crashed",
+        "state",
+        "_sim",
+        "_env",
+        "_world",
+        "_radio",
+        "_clock",
+        "_noise",
+        "_timers",
+        "_paused",
+        "_resume",
+        "_sense_t",
+        "_sense_val",
+        "_last_ids",
+        "_on_tick",
+        "_on_message",
+        "_on_timer",
+        "_on_changed",
+        "_period",
+        "_jitter",
+    )
+
+    def __init__(
+        self,
+        sim: Simulation,
+        robot_id: int,
+        protocol: Any,
+        rng: np.random.Generator,
+        clock: np.random.Generator,
+        noise: np.random.Generator,
+    ) -> None:
+        self.id = robot_id
+        self.rng = rng
+        self.config: SwarmConfig = sim.config
+        self.protocol = protocol
+        self.asleep = True
+        self.crashed = False
+        self.state = ""
+        self._sim = sim
+        self._env: simpy.Environment = sim.env
+        self._world = sim.world
+        self._radio = sim.radio
+        self._clock = clock
+        self._noise = noise
+        self._timers: dict[str, Timer] = {}
+        self._paused = False
+        self._resume: simpy.Event | None = None
+        self._sense_t = -math.inf
+        self._sense_val: tuple[Neighbour, ...] = ()
+        self._last_ids: frozenset[int] = frozenset()
+        self._on_tick = getattr(protocol, "on_tick", _noop)
+        self._on_message = getattr(protocol, "on_message", _noop)
+        self._on_timer = getattr(protocol, "on_timer", _noop)
+        self._on_changed = _overridden(protocol, "on_neighbours_changed")
+        self._period = self.config.control_period
+        self._jitter = self.config.control_jitter
+
+    # -- what the protocol may use -----------------------------------------------------
+    @property
+    def now(self) -> float:
+        """Current simulated time."""
+        return self._env.now
+
+    @property
+    def period(self) -> float:
+        """Nominal control period."""
+        return self._period
+
+    def sense(self) -> tuple[Neighbour, ...]:
+        """Robots within sensing range: ids (sorted) and relative positions, maybe noisy."""
+        now = self._env.now
+        if now == self._sense_t:
+            return self._sense_val
+        ids, rel = self._world.within(self.id, now, self.config.sensing_range)
+        cfg = self.config
+        if len(ids) and (cfg.range_noise or cfg.bearing_noise):
+            rel = self._noisy(rel)
+        dist = np.hypot(rel[:, 0], rel[:, 1])
+        val = tuple(
+            map(
+                Neighbour._make,
+                zip(
+                    ids.tolist(), rel[:, 0].tolist(), rel[:, 1].tolist(), dist.tolist(), strict=True
+                ),
+            )
+        )
+        self._sense_t, self._sense_val = now, val
+        return val
+
+    def _noisy(self, rel: np.ndarray) -> np.ndarray:
+        n = len(rel)
+        d = np.hypot(rel[:, 0], rel[:, 1])
+        a = np.arctan2(rel[:, 1], rel[:, 0])
+        d = np.maximum(d + self._noise.normal(0.0, self.config.range_noise, n), 0.0)
+        a = a + self._noise.normal(0.0, self.config.bearing_noise, n)
+        return np.column_stack((d * np.cos(a), d * np.sin(a)))
+
+    def sense_walls(self) -> tuple[Wall, ...]:
+        """Walls within sensing range: inward unit normals and distances."""
+        return self._world.walls_near(self.id, self._env.now, self.config.sensing_range)
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        """The robot's actual velocity (walls may have reflected it)."""
+        return self._world.velocity(self.id, self._env.now)
+
+    def set_velocity(self, vx: float, vy: float) -> None:
+        """Move at ``(vx, vy)`` from now on; the norm is clipped to ``config.speed``."""
+        if self.crashed:
+            return
+        self._world.set_velocity(self.id, self._env.now, float(vx), float(vy))
+
+    def send(self, to: int, msg: Any) -> bool:
+        """Unicast ``msg`` to robot ``to``; False if it was out of range at send time."""
+        if self.crashed:
+            return False
+        return self._radio.unicast(self.id, int(to), msg)
+
+    def broadcast(self, msg: Any) -> int:
+        """Send ``msg`` to every robot in communication range; return the copy count."""
+        if self.crashed:
+            return 0
+        return self._radio.broadcast(self.id, msg)
+
+    def set_timer(self, name: str, delay: float, data: Any = None) -> Timer:
+        """Fire ``on_timer(ctx, name, data)`` after ``delay``; replaces a timer of that name."""
+        if not delay >= 0:
+            raise ValueError(f"robot {self.id}: timer {name!r} delay must be >= 0; got {delay!r}")
+        old = self._timers.get(name)
+        if old is not None:
+            old.cancel()
+        timer = Timer(name, data, self._env.now + delay)
+        self._timers[name] = timer
+        Timeout(self._env, delay).callbacks.append(lambda _e: self._fire(timer))
+        return timer
+
+    def cancel_timer(self, name: str) -> bool:
+        """Cancel the pending timer ``name``; return whether there was one."""
+        timer = self._timers.pop(name, None)
+        if timer is None:
+            return False
+        timer.cancel()
+        return True
+
+    def has_timer(self, name: str) -> bool:
+        """Whether a timer of that name is pending."""
+        return name in self._timers
+
+    def record(self, kind: str, **data: Any) -> None:
+        """Add an event to the run's trace (values: JSON-able scalars and tuples)."""
+        self._sim.record(self.id, kind, data)
+
+    def set_state(self, label: str) -> None:
+        """Set the observable state label (snapshots, animation); records a change."""
+        if label != self.state:
+            self.state = label
+            self._sim.record(self.id, "state", {"state": label})
+
+    def link(self, other: int) -> None:
+        """Declare a protocol link to ``other`` (for the link graph; observers only)."""
+        self._sim.graph.declare(self.id, int(other))
+
+    def unlink(self, other: int) -> None:
+        """Withdraw this robot's declaration of the link to ``other``."""
+        self._sim.graph.withdraw(self.id, int(other))
+
+    def pause_ticks(self) -> None:
+        """Stop the control tick (until :meth:`resume_ticks`)."""
+        self._paused = True
+
+    def resume_ticks(self) -> None:
+        """Restart a paused control tick."""
+        self._paused = False
+        resume = self._resume
+        if resume is not None and not resume.triggered:
+            self._resume = None
+            resume.succeed()
+
+    # -- kernel side -------------------------------------------------------------------
+    def run(self, wake_delay: float) -> Any:
+        """The robot's simpy process: sleep, start, then tick until crashed."""
+        env = self._env
+        self._call("on_init", getattr(self.protocol, "on_init", _noop))
+        yield Timeout(env, wake_delay)
+        if self.crashed:
+            return
+        self.asleep = False
+        self._sim.record(self.id, "wake", {})
+        self._call("on_start", getattr(self.protocol, "on_start", _noop))
+        yield Timeout(env, self._clock.random() * self._period)
+        jitter, period, clock = self._jitter, self._period, self._clock
+        draws: list[float] = []
+        while not self.crashed:
+            if self._paused:
+                self._resume = env.event()
+                yield self._resume
+                continue
+            self._tick()
+            if not draws:
+                draws = (clock.uniform(-jitter, jitter, 256) + period).tolist()[::-1]
+            yield Timeout(env, draws.pop())
+
+    def _tick(self) -> None:
+        if self._on_changed is not None:
+            ids = frozenset(n.id for n in self.sense())
+            if ids != self._last_ids:
+                added = tuple(sorted(ids - self._last_ids))
+                removed = tuple(sorted(self._last_ids - ids))
+                self._last_ids = ids
+                self._call("on_neighbours_changed", self._on_changed, added, removed)
+                if self.crashed:
+                    return
+        self._call("on_tick", self._on_tick)
+
+    def _call(self, name: str, fn: Callable[..., Any], *args: Any) -> None:
+        try:
+            fn(self, *args)
+        except ProtocolError:
+            raise
+        except Exception as exc:
+            raise ProtocolError(self.id, self._env.now, name, exc) from exc
+
+    def deliver(self, sender: int, msg: Any) -> str | None:
+        """Hand a message to the protocol, or return why it could not be taken."""
+        if self.crashed:
+            return "crashed"
+        if self.asleep:
+            return "asleep"
+        try:
+            self._on_message(self, sender, msg)
+        except Exception as exc:
+            raise ProtocolError(self.id, self._env.now, "on_message", exc) from exc
+        return None
+
+    def _fire(self, timer: Timer) -> None:
+        if timer.cancelled or self.crashed:
+            return
+        if self._timers.get(timer.name) is timer:
+            del self._timers[timer.name]
+        self._call("on_timer", self._on_timer, timer.name, timer.data)
+
+    def crash(self) -> None:
+        """Crash-stop now: cancel timers, stop moving, ignore everything from here on."""
+        if self.crashed:
+            return
+        self._world.set_velocity(self.id, self._env.now, 0.0, 0.0)
+        self.crashed = True
+        for timer in self._timers.values():
+            timer.cancel()
+        self._timers.clear()
+        self._sim.record(self.id, "crash", {})
+
+
+def _overridden(protocol: Any, name: str) -> Callable[..., Any] | None:
+    """The bound handler ``name`` if the protocol defines a non-default one, else None."""
+    method = getattr(protocol, name, None)
+    if method is None:
+        return None
+    func = getattr(method, "__func__", None)
+    if func is not None and getattr(func, "__swarm_default__", False):
+        return None
+    return method

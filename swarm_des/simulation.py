@@ -1,0 +1,285 @@
+"""Simulation: wires the environment, world, radio, robots, faults and records together.
+
+Examples
+--------
+>>> from swarm_des.config import SwarmConfig
+>>> class Idle:
+...     pass
+>>> sim = Simulation(SwarmConfig(robots=3, dormant=(0.0, 0.0)), lambda i: Idle(), seed=1)
+>>> sim.run(until=1.0).stop_reason
+'until'
+"""
+
+from __future__ import annotations
+
+import math
+import time as wallclock
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import simpy
+from simpy.events import Timeout
+
+import swarm_des
+from swarm_des.config import SwarmConfig
+from swarm_des.errors import ConfigError
+from swarm_des.graph import CommGraph
+from swarm_des.radio import Radio
+from swarm_des.rng import RngTree
+from swarm_des.robot import RobotContext
+from swarm_des.trace import JsonlWriter, Observer, RunResult, Snapshot, TraceEvent
+from swarm_des.world import World
+
+__all__ = ["Simulation"]
+
+ProgressFn = Callable[[float, float], None]
+
+
+class Simulation:
+    """One run of a swarm.
+
+    Parameters
+    ----------
+    config : SwarmConfig
+    protocol_factory : callable
+        ``protocol_factory(robot_id)`` returns that robot's protocol instance.
+    seed : int
+        Root seed; every random stream of the run derives from it.
+    positions : array_like, shape (robots, 2), optional
+        Initial positions; by default uniform in the arena (from the ``placement`` stream).
+    observers : sequence of Observer
+        Read-only hooks on events, snapshots and the end of the run.
+    keep_trace : bool
+        Keep the trace in memory for the :class:`RunResult` (turn off for long streamed runs).
+    writer : JsonlWriter, optional
+        Stream every event and snapshot to it as it happens.
+    message_log : bool
+        Keep a record of every message copy's fate (``sim.radio.log``), for tests.
+    """
+
+    def __init__(
+        self,
+        config: SwarmConfig,
+        protocol_factory: Callable[[int], Any],
+        *,
+        seed: int = 0,
+        positions: Any = None,
+        observers: Sequence[Observer] = (),
+        keep_trace: bool = True,
+        writer: JsonlWriter | None = None,
+        message_log: bool = False,
+    ) -> None:
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ConfigError(f"Simulation.seed: must be an integer >= 0; got {seed!r}")
+        self.config = config
+        self.seed = int(seed)
+        self.rngs = RngTree(self.seed)
+        self.env = simpy.Environment()
+        self.world = World(
+            self._initial_positions(positions),
+            config.arena,
+            config.speed,
+            max(config.sensing_range, config.comm_range),
+        )
+        self.radio = Radio(
+            self.env,
+            self.world,
+            config,
+            self.rngs.subsystem("radio"),
+            self._deliver,
+            log=message_log,
+        )
+        self.graph = CommGraph(self.world, config.comm_range)
+        self.observers = tuple(observers)
+        self.trace: list[TraceEvent] = []
+        self.snapshots: list[Snapshot] = []
+        self._keep = keep_trace
+        self._writer = writer
+        self.robots = [
+            RobotContext(
+                self,
+                i,
+                protocol_factory(i),
+                self.rngs.robot(i),
+                self.rngs.subsystem(f"clock/{i}"),
+                self.rngs.sensing(i),
+            )
+            for i in range(config.robots)
+        ]
+        self.protocols = [r.protocol for r in self.robots]
+        self._start()
+
+    def _initial_positions(self, positions: Any) -> np.ndarray:
+        cfg = self.config
+        w, h = cfg.arena
+        if positions is None:
+            rng = self.rngs.subsystem("placement")
+            return rng.uniform((0.0, 0.0), (w, h), size=(cfg.robots, 2))
+        pos = np.asarray(positions, dtype=float)
+        if pos.shape != (cfg.robots, 2):
+            raise ConfigError(
+                f"Simulation.positions: must have shape ({cfg.robots}, 2); got {pos.shape}"
+            )
+        outside = np.flatnonzero(
+            (pos[:, 0] < 0)
+            | (pos[:, 0] > w)
+            | (pos[:, 1] < 0)
+            | (pos[:, 1] > h)
+            | ~np.isfinite(pos).all(axis=1)
+        )
+        if len(outside):
+            i = int(outside[0])
+            raise ConfigError(
+                f"Simulation.positions: robot {i} at {tuple(pos[i])} is outside "
+                f"the arena [0, {w:g}] x [0, {h:g}]"
+            )
+        return pos
+
+    def _start(self) -> None:
+        lo, hi = self.config.dormant
+        wake = self.rngs.subsystem("dormant").uniform(lo, hi, self.config.robots)
+        for robot, delay in zip(self.robots, wake.tolist(), strict=True):
+            self.env.process(robot.run(delay))
+        for crash in self.config.faults.crashes:
+            robot = self.robots[crash.robot]
+            Timeout(self.env, crash.time).callbacks.append(lambda _e, r=robot: r.crash())
+        if self.config.snapshot_interval is not None:
+            self._snapshot_loop(self.config.snapshot_interval)
+
+    # -- records -----------------------------------------------------------------------
+    @property
+    def now(self) -> float:
+        """Current simulated time."""
+        return self.env.now
+
+    @property
+    def counters(self) -> Any:
+        """The radio's message counters."""
+        return self.radio.counters
+
+    def record(self, robot: int, kind: str, data: dict[str, Any]) -> None:
+        """Append a trace event (called through ``ctx.record`` and by the kernel)."""
+        event = TraceEvent(self.env.now, robot, kind, tuple(sorted(data.items())))
+        if self._keep:
+            self.trace.append(event)
+        if self._writer is not None:
+            self._writer.write(event)
+        for obs in self.observers:
+            obs.on_event(self, event)
+
+    def snapshot(self) -> Snapshot:
+        """Positions and states of all robots now."""
+        pos = self.world.positions(self.env.now)
+        return Snapshot(
+            self.env.now, tuple(map(tuple, pos.tolist())), tuple(r.state for r in self.robots)
+        )
+
+    def _snapshot_loop(self, interval: float) -> None:
+        def take(_e: Any) -> None:
+            snap = self.snapshot()
+            if self._keep:
+                self.snapshots.append(snap)
+            if self._writer is not None:
+                self._writer.write(snap)
+            for obs in self.observers:
+                obs.on_snapshot(self, snap)
+            if self.env.peek() < math.inf:  # keep going only while something else happens
+                Timeout(self.env, interval).callbacks.append(take)
+
+        Timeout(self.env, 0.0).callbacks.append(take)
+
+    def _deliver(self, receiver: int, sender: int, msg: Any) -> str | None:
+        return self.robots[receiver].deliver(sender, msg)
+
+    # -- running -----------------------------------------------------------------------
+    def run(
+        self,
+        until: float | None = None,
+        stop_when: Callable[[Simulation], bool] | None = None,
+        check_interval: float | None = None,
+        progress: ProgressFn | None = None,
+    ) -> RunResult:
+        """Run until ``until``, until ``stop_when(sim)`` holds, or until nothing is left.
+
+        Parameters
+        ----------
+        until : float, optional
+            Simulated time limit.
+        stop_when : callable, optional
+            Observer predicate, checked every ``check_interval`` (default: one control
+            period). It may read everything; it must not change the run.
+        progress : callable, optional
+            ``progress(sim_time, wall_s)``, called about once per wall second.
+        """
+        if until is not None and not until >= self.env.now:
+            raise ConfigError(
+                f"Simulation.run.until: must be >= now ({self.env.now}); got {until!r}"
+            )
+        state = {"stop": False}
+        if stop_when is not None:
+            self._check_loop(stop_when, check_interval or self.config.control_period, state)
+        env, limit = self.env, math.inf if until is None else until
+        step, peek = env.step, env.peek
+        events, start = 0, wallclock.perf_counter()
+        next_report = start + 1.0
+        reason = "quiescent"
+        while True:
+            t = peek()
+            if t == math.inf:
+                break
+            if t > limit:
+                reason = "until"
+                break
+            step()
+            events += 1
+            if state["stop"]:
+                reason = "stop_when"
+                break
+            if progress is not None and not events & 1023:
+                wall = wallclock.perf_counter()
+                if wall >= next_report:
+                    progress(env.now, wall - start)
+                    next_report = wall + 1.0
+        wall_s = wallclock.perf_counter() - start
+        result = RunResult(
+            config=self.config,
+            seed=self.seed,
+            version=swarm_des.__version__,
+            stop_reason=reason,
+            sim_time=limit if reason == "until" else env.now,
+            wall_s=wall_s,
+            events=events,
+            metrics=self.metrics(events),
+            trace=tuple(self.trace),
+            snapshots=tuple(self.snapshots),
+        )
+        for obs in self.observers:
+            obs.on_end(self, result)
+        return result
+
+    def _check_loop(
+        self, stop_when: Callable[[Simulation], bool], interval: float, state: dict[str, bool]
+    ) -> None:
+        def check(_e: Any) -> None:
+            if stop_when(self):
+                state["stop"] = True
+            elif self.env.peek() < math.inf:
+                Timeout(self.env, interval).callbacks.append(check)
+
+        Timeout(self.env, 0.0).callbacks.append(check)
+
+    def metrics(self, events: int = 0) -> dict[str, Any]:
+        """Kernel metrics: message counters, events, spatial-index rebuilds, crashes."""
+        c = self.radio.counters
+        return {
+            "events": events,
+            "messages_sent": c.sent,
+            "messages_copies": c.copies,
+            "messages_delivered": c.delivered,
+            "messages_lost": c.lost,
+            "messages_duplicated": c.duplicated,
+            "messages": c.as_dict(),
+            "index_rebuilds": self.world.rebuilds,
+            "crashed": sum(r.crashed for r in self.robots),
+        }
