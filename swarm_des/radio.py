@@ -8,7 +8,7 @@ callback calls the receiver's handler; there is no process per message.
 
 Counting, per message kind and in total::
 
-    copies + duplicated == delivered + lost
+    copies + duplicated == delivered + lost + in_flight
 
 where ``copies`` is the number of (message, receiver) pairs the sends reached, and
 ``lost`` counts copies or deliveries that never reached a handler (loss, partition,
@@ -47,6 +47,7 @@ class MessageCounters:
     delivered: int = 0
     lost: int = 0
     duplicated: int = 0
+    in_flight: int = 0
     lost_by_reason: dict[str, int] = field(default_factory=lambda: dict.fromkeys(LOSS_REASONS, 0))
     by_kind: dict[str, dict[str, int]] = field(default_factory=dict)
 
@@ -199,6 +200,7 @@ class Radio:
         sent_at: float,
         duplicate: bool,
     ) -> None:
+        self.counters.in_flight += 1
         event = Timeout(self.env, self._latency())
         event.callbacks.append(
             lambda _e: self._arrive(msg_id, kind, sender, receiver, msg, sent_at, duplicate)
@@ -214,6 +216,7 @@ class Radio:
         sent_at: float,
         duplicate: bool,
     ) -> None:
+        self.counters.in_flight -= 1
         reason = self._deliver(receiver, sender, msg)
         if reason is not None:
             self._lose(kind, reason, msg_id, sender, receiver, msg, sent_at, duplicate)

@@ -102,7 +102,7 @@ class World:
         dt = t - self._t0[i]
         x, _ = _fold1(p0[0] + v[0] * dt, self.width)
         y, _ = _fold1(p0[1] + v[1] * dt, self.height)
-        return x, y
+        return float(x), float(y)
 
     def positions(self, t: float, idx: np.ndarray | None = None) -> np.ndarray:
         """Exact positions at time ``t`` of all robots, or of the robots ``idx``."""

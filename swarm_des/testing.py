@@ -1,0 +1,166 @@
+"""Helpers for testing protocols: a fake robot context, invariant checks, strategies.
+
+:class:`FakeContext` lets a protocol's handlers be unit-tested with no simulator: it
+records what the protocol sent, which timers it set and what it recorded, and returns
+whatever neighbours the test puts in it.
+
+The Hypothesis strategies are imported lazily, so the package does not need Hypothesis
+at run time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from swarm_des.config import SwarmConfig
+from swarm_des.radio import MessageCounters
+from swarm_des.world import Neighbour, Wall
+
+__all__ = [
+    "FakeContext",
+    "check_counters",
+    "latency_specs",
+    "swarm_configs",
+]
+
+
+@dataclass
+class FakeContext:
+    """A stand-in for :class:`~swarm_des.robot.RobotContext` in unit tests.
+
+    Attributes
+    ----------
+    sent : list of (to, msg)
+        Unicasts, in order.
+    broadcasts : list
+        Broadcast messages, in order.
+    timers : dict
+        Pending timers: name -> (due time, data).
+    records : list of (kind, data)
+    neighbours : tuple of Neighbour
+        What :meth:`sense` returns; set it in the test.
+    """
+
+    id: int = 0
+    now: float = 0.0
+    config: SwarmConfig = field(default_factory=lambda: SwarmConfig(robots=2))
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    neighbours: tuple[Neighbour, ...] = ()
+    walls: tuple[Wall, ...] = ()
+    velocity: tuple[float, float] = (0.0, 0.0)
+    state: str = ""
+    paused: bool = False
+    sent: list[tuple[int, Any]] = field(default_factory=list)
+    broadcasts: list[Any] = field(default_factory=list)
+    timers: dict[str, tuple[float, Any]] = field(default_factory=dict)
+    records: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
+    links: set[int] = field(default_factory=set)
+
+    @property
+    def period(self) -> float:
+        return self.config.control_period
+
+    def sense(self) -> tuple[Neighbour, ...]:
+        return self.neighbours
+
+    def sense_walls(self) -> tuple[Wall, ...]:
+        return self.walls
+
+    def set_velocity(self, vx: float, vy: float) -> None:
+        self.velocity = (float(vx), float(vy))
+
+    def send(self, to: int, msg: Any) -> bool:
+        self.sent.append((to, msg))
+        return True
+
+    def broadcast(self, msg: Any) -> int:
+        self.broadcasts.append(msg)
+        return len(self.neighbours)
+
+    def set_timer(self, name: str, delay: float, data: Any = None) -> None:
+        self.timers[name] = (self.now + delay, data)
+
+    def cancel_timer(self, name: str) -> bool:
+        return self.timers.pop(name, None) is not None
+
+    def has_timer(self, name: str) -> bool:
+        return name in self.timers
+
+    def record(self, kind: str, **data: Any) -> None:
+        self.records.append((kind, data))
+
+    def set_state(self, label: str) -> None:
+        self.state = label
+
+    def link(self, other: int) -> None:
+        self.links.add(other)
+
+    def unlink(self, other: int) -> None:
+        self.links.discard(other)
+
+    def pause_ticks(self) -> None:
+        self.paused = True
+
+    def resume_ticks(self) -> None:
+        self.paused = False
+
+    def clear(self) -> None:
+        """Forget what was sent and recorded (keeps timers and state)."""
+        self.sent.clear()
+        self.broadcasts.clear()
+        self.records.clear()
+
+
+def check_counters(c: MessageCounters) -> None:
+    """Assert the radio's accounting identities, in total and per message kind.
+
+    ``copies + duplicated == delivered + lost + in_flight`` and the loss reasons add up
+    to ``lost``; per kind, the same without the messages still in flight.
+    """
+    assert c.copies + c.duplicated == c.delivered + c.lost + c.in_flight, c.as_dict()
+    assert c.in_flight >= 0
+    assert sum(c.lost_by_reason.values()) == c.lost, c.as_dict()
+    flight = sum(
+        k["copies"] + k["duplicated"] - k["delivered"] - k["lost"] for k in c.by_kind.values()
+    )
+    assert flight == c.in_flight
+    assert sum(k["sent"] for k in c.by_kind.values()) == c.sent
+
+
+def latency_specs() -> Any:
+    """Hypothesis strategy of latency spec strings of every model."""
+    from hypothesis import strategies as st
+
+    small = st.floats(0.0005, 0.05)
+    return st.one_of(
+        small.map(lambda x: f"const:{x!r}"),
+        st.tuples(small, small).map(lambda ab: f"uniform:{min(ab)!r},{max(ab)!r}"),
+        small.map(lambda m: f"exp:{m!r}"),
+        st.tuples(st.floats(-7.0, -3.0), st.floats(0.0, 1.0)).map(
+            lambda p: f"lognormal:{p[0]!r},{p[1]!r}"
+        ),
+    )
+
+
+def swarm_configs(max_robots: int = 40) -> Any:
+    """Hypothesis strategy of small, valid swarm configs with random radio faults."""
+    from hypothesis import strategies as st
+
+    from swarm_des.config import RadioConfig
+
+    radio = st.builds(
+        RadioConfig,
+        latency=latency_specs(),
+        loss=st.sampled_from([0.0, 0.05, 0.2, 0.3]),
+        duplication=st.sampled_from([0.0, 0.1, 0.3]),
+    )
+    return st.builds(
+        SwarmConfig,
+        robots=st.integers(2, max_robots),
+        arena=st.floats(1.0, 4.0).map(lambda s: (s, s)),
+        dormant=st.sampled_from([(0.0, 0.0), (0.0, 0.5), (0.2, 1.0)]),
+        radio=radio,
+    )
