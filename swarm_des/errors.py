@@ -22,7 +22,10 @@ class DataFileError(SwarmDESError, ValueError):
 class ProtocolError(SwarmDESError, RuntimeError):
     """A protocol handler raised; carries the robot id and simulated time.
 
-    Parameters
+    Build it with :meth:`from_handler`. All fields travel in ``args`` so the error
+    survives being re-created from its args (simpy does that when a process fails).
+
+    Attributes
     ----------
     robot : int
         Id of the robot whose handler raised.
@@ -32,10 +35,19 @@ class ProtocolError(SwarmDESError, RuntimeError):
         Name of the handler (``on_tick``, ``on_message`` ...).
     """
 
-    def __init__(self, robot: int, time: float, handler: str, cause: BaseException) -> None:
+    def __init__(self, message: str, robot: int, time: float, handler: str) -> None:
+        super().__init__(message, robot, time, handler)
         self.robot = robot
         self.time = time
         self.handler = handler
-        super().__init__(
-            f"robot {robot} at t={time:.6g}: {handler} raised {type(cause).__name__}: {cause}"
-        )
+
+    @classmethod
+    def from_handler(
+        cls, robot: int, time: float, handler: str, cause: BaseException
+    ) -> ProtocolError:
+        """The error for ``cause`` raised by ``handler`` of ``robot`` at ``time``."""
+        message = f"robot {robot} at t={time:.6g}: {handler} raised {type(cause).__name__}: {cause}"
+        return cls(message, robot, time, handler)
+
+    def __str__(self) -> str:
+        return str(self.args[0])

@@ -52,8 +52,7 @@ class CommGraph:
         world.moved_since[:] = False
         g = self._range_graph
         for i in dirty.tolist():
-            ids, _ = world.within(i, t, self._range)
-            new = set(ids.tolist())
+            new = {j for j, *_ in world.within(i, t, self._range)}
             old = set(g.adj[i])
             for j in old - new:
                 g.remove_edge(i, j)

@@ -17,12 +17,12 @@ receiver crashed or asleep).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from simpy.events import Timeout
+from simpy.events import NORMAL, Event
 
 from swarm_des.latency import parse_latency
 from swarm_des.rng import BufferedUniform
@@ -98,9 +98,9 @@ class Radio:
     config : SwarmConfig
     rng : numpy.random.Generator
         The radio's own stream (loss, duplication and latency draws).
-    deliver : callable
-        ``deliver(receiver, sender, msg) -> str | None``; returns a loss reason if the
-        receiver could not take the message (crashed, asleep), else None.
+    receivers : sequence of callable
+        ``receivers[j](sender, msg) -> str | None`` hands a message to robot ``j``; it
+        returns a loss reason if the robot could not take it (crashed, asleep), else None.
     log : bool
         Keep a :class:`DeliveryRecord` for every copy (memory grows with traffic).
     """
@@ -111,7 +111,7 @@ class Radio:
         world: World,
         config: SwarmConfig,
         rng: np.random.Generator,
-        deliver: Callable[[int, int, Any], str | None],
+        receivers: Sequence[Callable[[int, Any], str | None]],
         log: bool = False,
     ) -> None:
         self.env = env
@@ -125,7 +125,7 @@ class Radio:
         self._lat_rng = rng
         self._lat_buf: list[float] = []
         self._lat_i = 0
-        self._deliver = deliver
+        self._receivers = receivers
         self.counters = MessageCounters()
         self.log: list[DeliveryRecord] | None = [] if log else None
         self._next_id = 0
@@ -142,28 +142,31 @@ class Radio:
     def broadcast(self, sender: int, msg: Any) -> int:
         """Send ``msg`` to every robot within range of ``sender``; return the copy count."""
         now = self.env.now
-        ids, _ = self.world.within(sender, now, self.range)
-        kind = self._count_send(msg, len(ids))
-        msg_id = self._next_id
-        self._next_id += 1
-        for j in ids.tolist():
-            self._copy(msg_id, kind, sender, j, msg, now)
-        return len(ids)
+        found = self.world.within(sender, now, self.range)
+        kind = self._count_send(msg, len(found))
+        send = _Send(self._new_id(), kind, sender, msg, now)
+        copy = self._copy
+        for f in found:
+            copy(send, f[0])
+        return len(found)
 
     def unicast(self, sender: int, receiver: int, msg: Any) -> bool:
         """Send ``msg`` to ``receiver``; return whether it was in range at send time."""
         now = self.env.now
         kind = self._count_send(msg, 1)
-        msg_id = self._next_id
-        self._next_id += 1
+        send = _Send(self._new_id(), kind, sender, msg, now)
         sx, sy = self.world.position(sender, now)
         rx, ry = self.world.position(receiver, now)
         dx, dy = rx - sx, ry - sy
         if receiver == sender or dx * dx + dy * dy > self.range * self.range:
-            self._lose(kind, "range", msg_id, sender, receiver, msg, now, False)
+            self._lose(send, receiver, "range", False)
             return False
-        self._copy(msg_id, kind, sender, receiver, msg, now)
+        self._copy(send, receiver)
         return True
+
+    def _new_id(self) -> int:
+        self._next_id += 1
+        return self._next_id - 1
 
     def _count_send(self, msg: Any, copies: int) -> dict[str, int]:
         c = self.counters
@@ -174,94 +177,94 @@ class Radio:
         kind["copies"] += copies
         return kind
 
-    def _copy(
-        self, msg_id: int, kind: dict[str, int], sender: int, receiver: int, msg: Any, now: float
-    ) -> None:
+    def _copy(self, send: _Send, receiver: int) -> None:
         for part in self.partitions:
-            if part.cuts(sender, receiver, now):
-                self._lose(kind, "partition", msg_id, sender, receiver, msg, now, False)
+            if part.cuts(send.sender, receiver, send.sent_at):
+                self._lose(send, receiver, "partition", False)
                 return
         if self.loss and self._uniform.next() < self.loss:
-            self._lose(kind, "loss", msg_id, sender, receiver, msg, now, False)
+            self._lose(send, receiver, "loss", False)
             return
-        self._schedule(msg_id, kind, sender, receiver, msg, now, False)
+        self.counters.in_flight += 1
+        _Delivery(self.env, self._latency(), self._arrive, send, receiver, False)
         if self.duplication and self._uniform.next() < self.duplication:
             self.counters.duplicated += 1
-            kind["duplicated"] += 1
-            self._schedule(msg_id, kind, sender, receiver, msg, now, True)
+            send.kind["duplicated"] += 1
+            self.counters.in_flight += 1
+            _Delivery(self.env, self._latency(), self._arrive, send, receiver, True)
 
-    def _schedule(
-        self,
-        msg_id: int,
-        kind: dict[str, int],
-        sender: int,
-        receiver: int,
-        msg: Any,
-        sent_at: float,
-        duplicate: bool,
-    ) -> None:
-        self.counters.in_flight += 1
-        event = Timeout(self.env, self._latency())
-        event.callbacks.append(
-            lambda _e: self._arrive(msg_id, kind, sender, receiver, msg, sent_at, duplicate)
-        )
-
-    def _arrive(
-        self,
-        msg_id: int,
-        kind: dict[str, int],
-        sender: int,
-        receiver: int,
-        msg: Any,
-        sent_at: float,
-        duplicate: bool,
-    ) -> None:
+    def _arrive(self, event: _Delivery) -> None:
+        send, receiver = event.send, event.receiver
         self.counters.in_flight -= 1
-        reason = self._deliver(receiver, sender, msg)
+        reason = self._receivers[receiver](send.sender, send.msg)
         if reason is not None:
-            self._lose(kind, reason, msg_id, sender, receiver, msg, sent_at, duplicate)
+            self._lose(send, receiver, reason, event.duplicate)
             return
         self.counters.delivered += 1
-        kind["delivered"] += 1
+        send.kind["delivered"] += 1
         if self.log is not None:
-            self.log.append(
-                DeliveryRecord(
-                    msg_id,
-                    type(msg).__name__,
-                    sender,
-                    receiver,
-                    sent_at,
-                    self.env.now,
-                    "delivered",
-                    duplicate,
-                )
-            )
+            self._log(send, receiver, "delivered", event.duplicate)
 
-    def _lose(
-        self,
-        kind: dict[str, int],
-        reason: str,
-        msg_id: int,
-        sender: int,
-        receiver: int,
-        msg: Any,
-        sent_at: float,
-        duplicate: bool,
-    ) -> None:
+    def _lose(self, send: _Send, receiver: int, reason: str, duplicate: bool) -> None:
         c = self.counters
         c.lost += 1
-        kind["lost"] += 1
+        send.kind["lost"] += 1
         c.lost_by_reason[reason] += 1
         if self.log is not None:
-            self.log.append(
-                DeliveryRecord(
-                    msg_id,
-                    type(msg).__name__,
-                    sender,
-                    receiver,
-                    sent_at,
-                    self.env.now,
-                    reason,
-                    duplicate,
-                )
+            self._log(send, receiver, reason, duplicate)
+
+    def _log(self, send: _Send, receiver: int, outcome: str, duplicate: bool) -> None:
+        assert self.log is not None
+        self.log.append(
+            DeliveryRecord(
+                send.msg_id,
+                type(send.msg).__name__,
+                send.sender,
+                receiver,
+                send.sent_at,
+                self.env.now,
+                outcome,
+                duplicate,
             )
+        )
+
+
+class _Send:
+    """What all copies of one send share."""
+
+    __slots__ = ("msg_id", "kind", "sender", "msg", "sent_at")
+
+    def __init__(
+        self, msg_id: int, kind: dict[str, int], sender: int, msg: Any, sent_at: float
+    ) -> None:
+        self.msg_id = msg_id
+        self.kind = kind
+        self.sender = sender
+        self.msg = msg
+        self.sent_at = sent_at
+
+
+class _Delivery(Event):
+    """One scheduled delivery: a triggered simpy event whose one callback is the radio.
+
+    It is scheduled exactly as :class:`simpy.events.Timeout` schedules itself, minus the
+    per-event closure: the event carries the copy it delivers.
+    """
+
+    def __init__(
+        self,
+        env: simpy.Environment,
+        delay: float,
+        callback: Callable[[_Delivery], None],
+        send: _Send,
+        receiver: int,
+        duplicate: bool,
+    ) -> None:
+        self.env = env
+        self.callbacks = [callback]
+        self._value = None
+        self._ok = True
+        self.send = send
+        self.receiver = receiver
+        self.duplicate = duplicate
+        env.schedule(self, NORMAL, delay)

@@ -145,29 +145,25 @@ class RobotContext:
         now = self._env.now
         if now == self._sense_t:
             return self._sense_val
-        ids, rel = self._world.within(self.id, now, self.config.sensing_range)
+        found = self._world.within(self.id, now, self.config.sensing_range)
         cfg = self.config
-        if len(ids) and (cfg.range_noise or cfg.bearing_noise):
-            rel = self._noisy(rel)
-        dist = np.hypot(rel[:, 0], rel[:, 1])
-        val = tuple(
-            map(
-                Neighbour._make,
-                zip(
-                    ids.tolist(), rel[:, 0].tolist(), rel[:, 1].tolist(), dist.tolist(), strict=True
-                ),
-            )
-        )
+        if found and (cfg.range_noise or cfg.bearing_noise):
+            val = self._noisy(found)
+        else:
+            val = tuple([Neighbour(j, dx, dy, math.sqrt(d2)) for j, dx, dy, d2 in found])
         self._sense_t, self._sense_val = now, val
         return val
 
-    def _noisy(self, rel: np.ndarray) -> np.ndarray:
-        n = len(rel)
+    def _noisy(self, found: list[tuple[int, float, float, float]]) -> tuple[Neighbour, ...]:
+        n = len(found)
+        ids = [f[0] for f in found]
+        rel = np.array([(f[1], f[2]) for f in found])
         d = np.hypot(rel[:, 0], rel[:, 1])
         a = np.arctan2(rel[:, 1], rel[:, 0])
         d = np.maximum(d + self._noise.normal(0.0, self.config.range_noise, n), 0.0)
         a = a + self._noise.normal(0.0, self.config.bearing_noise, n)
-        return np.column_stack((d * np.cos(a), d * np.sin(a)))
+        dx, dy = (d * np.cos(a)).tolist(), (d * np.sin(a)).tolist()
+        return tuple(map(Neighbour, ids, dx, dy, d.tolist()))
 
     def sense_walls(self) -> tuple[Wall, ...]:
         """Walls within sensing range: inward unit normals and distances."""
@@ -292,7 +288,7 @@ class RobotContext:
         except ProtocolError:
             raise
         except Exception as exc:
-            raise ProtocolError(self.id, self._env.now, name, exc) from exc
+            raise ProtocolError.from_handler(self.id, self._env.now, name, exc) from exc
 
     def deliver(self, sender: int, msg: Any) -> str | None:
         """Hand a message to the protocol, or return why it could not be taken."""
@@ -303,7 +299,7 @@ class RobotContext:
         try:
             self._on_message(self, sender, msg)
         except Exception as exc:
-            raise ProtocolError(self.id, self._env.now, "on_message", exc) from exc
+            raise ProtocolError.from_handler(self.id, self._env.now, "on_message", exc) from exc
         return None
 
     def _fire(self, timer: Timer) -> None:

@@ -12,14 +12,14 @@ Examples
 
 from __future__ import annotations
 
-import math
 import time as wallclock
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 import simpy
-from simpy.events import Timeout
+from simpy.core import EmptySchedule
+from simpy.events import URGENT, Event, Timeout
 
 import swarm_des
 from swarm_des.config import SwarmConfig
@@ -32,6 +32,15 @@ from swarm_des.trace import JsonlWriter, Observer, RunResult, Snapshot, TraceEve
 from swarm_des.world import World
 
 __all__ = ["Simulation"]
+
+
+class _Stop(Exception):
+    """Raised by the stop events of a run to end its loop."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
 
 ProgressFn = Callable[[float, float], None]
 
@@ -82,12 +91,13 @@ class Simulation:
             config.speed,
             max(config.sensing_range, config.comm_range),
         )
+        receivers: list[Any] = []  # filled once the robots exist
         self.radio = Radio(
             self.env,
             self.world,
             config,
             self.rngs.subsystem("radio"),
-            self._deliver,
+            receivers,
             log=message_log,
         )
         self.graph = CommGraph(self.world, config.comm_range)
@@ -95,6 +105,10 @@ class Simulation:
         self.trace: list[TraceEvent] = []
         self.snapshots: list[Snapshot] = []
         self._keep = keep_trace
+        self._run_token = 0
+        # Housekeeping events (run stops, predicate checks, snapshots) pending in the queue;
+        # when only they are left, nothing can happen any more: the run is quiescent.
+        self._housekeeping = 0
         self._writer = writer
         self.robots = [
             RobotContext(
@@ -108,6 +122,7 @@ class Simulation:
             for i in range(config.robots)
         ]
         self.protocols = [r.protocol for r in self.robots]
+        receivers.extend(r.deliver for r in self.robots)
         self._start()
 
     def _initial_positions(self, positions: Any) -> np.ndarray:
@@ -131,7 +146,7 @@ class Simulation:
         if len(outside):
             i = int(outside[0])
             raise ConfigError(
-                f"Simulation.positions: robot {i} at {tuple(pos[i])} is outside "
+                f"Simulation.positions: robot {i} at {tuple(pos[i].tolist())} is outside "
                 f"the arena [0, {w:g}] x [0, {h:g}]"
             )
         return pos
@@ -177,6 +192,7 @@ class Simulation:
 
     def _snapshot_loop(self, interval: float) -> None:
         def take(_e: Any) -> None:
+            self._housekeeping -= 1
             snap = self.snapshot()
             if self._keep:
                 self.snapshots.append(snap)
@@ -184,13 +200,9 @@ class Simulation:
                 self._writer.write(snap)
             for obs in self.observers:
                 obs.on_snapshot(self, snap)
-            if self.env.peek() < math.inf:  # keep going only while something else happens
-                Timeout(self.env, interval).callbacks.append(take)
+            self._housekeep(interval, take)
 
-        Timeout(self.env, 0.0).callbacks.append(take)
-
-    def _deliver(self, receiver: int, sender: int, msg: Any) -> str | None:
-        return self.robots[receiver].deliver(sender, msg)
+        self._housekeep(0.0, take)
 
     # -- running -----------------------------------------------------------------------
     def run(
@@ -216,38 +228,38 @@ class Simulation:
             raise ConfigError(
                 f"Simulation.run.until: must be >= now ({self.env.now}); got {until!r}"
             )
-        state = {"stop": False}
+        self._run_token += 1
+        token = self._run_token
+        if until is not None:
+            self._stop_at(until, token)
         if stop_when is not None:
-            self._check_loop(stop_when, check_interval or self.config.control_period, state)
-        env, limit = self.env, math.inf if until is None else until
-        step, peek = env.step, env.peek
+            self._check_loop(stop_when, check_interval or self.config.control_period, token)
+        env, step = self.env, self.env.step
         events, start = 0, wallclock.perf_counter()
         next_report = start + 1.0
         reason = "quiescent"
-        while True:
-            t = peek()
-            if t == math.inf:
-                break
-            if t > limit:
-                reason = "until"
-                break
-            step()
+        queue = env._queue  # simpy's event heap: its length tells when only housekeeping is left
+        try:
+            while len(queue) > self._housekeeping:
+                step()
+                events += 1
+                if progress is not None and not events & 1023:
+                    wall = wallclock.perf_counter()
+                    if wall >= next_report:
+                        progress(env.now, wall - start)
+                        next_report = wall + 1.0
+        except EmptySchedule:
+            pass
+        except _Stop as stop:
             events += 1
-            if state["stop"]:
-                reason = "stop_when"
-                break
-            if progress is not None and not events & 1023:
-                wall = wallclock.perf_counter()
-                if wall >= next_report:
-                    progress(env.now, wall - start)
-                    next_report = wall + 1.0
+            reason = stop.reason
         wall_s = wallclock.perf_counter() - start
         result = RunResult(
             config=self.config,
             seed=self.seed,
             version=swarm_des.__version__,
             stop_reason=reason,
-            sim_time=limit if reason == "until" else env.now,
+            sim_time=env.now,
             wall_s=wall_s,
             events=events,
             metrics=self.metrics(events),
@@ -258,16 +270,38 @@ class Simulation:
             obs.on_end(self, result)
         return result
 
+    def _stop_at(self, until: float, token: int) -> None:
+        def stop(_e: Any) -> None:
+            self._housekeeping -= 1
+            if token == self._run_token:  # a stale stop of an earlier run does nothing
+                raise _Stop("until")
+
+        # URGENT: the run ends before anything else scheduled at exactly ``until``.
+        event = Event(self.env)
+        event._ok, event._value = True, None
+        event.callbacks.append(stop)
+        self._housekeeping += 1
+        self.env.schedule(event, URGENT, until - self.env.now)
+
     def _check_loop(
-        self, stop_when: Callable[[Simulation], bool], interval: float, state: dict[str, bool]
+        self, stop_when: Callable[[Simulation], bool], interval: float, token: int
     ) -> None:
         def check(_e: Any) -> None:
+            self._housekeeping -= 1
+            if token != self._run_token:
+                return
             if stop_when(self):
-                state["stop"] = True
-            elif self.env.peek() < math.inf:
-                Timeout(self.env, interval).callbacks.append(check)
+                raise _Stop("stop_when")
+            self._housekeep(interval, check)
 
-        Timeout(self.env, 0.0).callbacks.append(check)
+        self._housekeep(0.0, check)
+
+    def _housekeep(self, delay: float, callback: Callable[[Any], None]) -> None:
+        """Schedule a housekeeping callback, unless only housekeeping is left to do."""
+        if delay > 0 and len(self.env._queue) <= self._housekeeping:
+            return
+        self._housekeeping += 1
+        Timeout(self.env, delay).callbacks.append(callback)
 
     def metrics(self, events: int = 0) -> dict[str, Any]:
         """Kernel metrics: message counters, events, spatial-index rebuilds, crashes."""

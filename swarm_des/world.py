@@ -51,8 +51,20 @@ def _fold1(u: float, size: float) -> tuple[float, float]:
     return m, 1.0
 
 
+def _fold_scalar(u: float, size: float) -> float:
+    if 0.0 <= u <= size:
+        return u
+    m = u % (2.0 * size)
+    return 2.0 * size - m if m > size else m
+
+
 class World:
     """Kinematics and spatial queries of ``n`` point robots in a rectangular arena.
+
+    The per-robot state is kept in plain Python lists: neighbour queries touch a few
+    dozen robots each, and scalar arithmetic on lists beats numpy's per-call overhead
+    there by a factor of two or more (see ``bench/kernel.py``). Whole-swarm operations
+    (:meth:`positions`, index rebuilds) are vectorised.
 
     Parameters
     ----------
@@ -73,19 +85,28 @@ class World:
         self.n = len(pos)
         self.width, self.height = float(arena[0]), float(arena[1])
         self.max_speed = float(max_speed)
-        self._p0 = pos.copy()
-        self._t0 = np.zeros(self.n)
-        self._v = np.zeros((self.n, 2))
+        self._x0: list[float] = pos[:, 0].tolist()
+        self._y0: list[float] = pos[:, 1].tolist()
+        self._t0: list[float] = [0.0] * self.n
+        self._vx: list[float] = [0.0] * self.n
+        self._vy: list[float] = [0.0] * self.n
         self._moving = np.zeros(self.n, dtype=bool)
         self._range = float(cell_range)
         self._slack = 0.25 * self._range
         self._cell = self._range + 2.0 * self._slack
-        self._grid: dict[int, np.ndarray] = {}
+        self._grid: dict[int, list[int]] = {}
         self._grid_time = -math.inf
         self._grid_speed = 0.0  # fastest speed any robot has had since the grid was built
         self._ncols = max(1, int(math.ceil(self.width / self._cell)) + 1)
         self.rebuilds = 0
         self.moved_since: np.ndarray = np.zeros(self.n, dtype=bool)
+        # While no robot moves, neighbourhoods cannot change: queries are memoised until
+        # the next velocity change or teleport (the ``epoch``). Static networks then cost
+        # O(fan-out) per broadcast instead of a grid search.
+        self._moving_count = 0
+        self._epoch = 0
+        self._memo: dict[tuple[int, float], list[tuple[int, float, float, float]]] = {}
+        self._memo_epoch = 0
 
     @property
     def moving(self) -> np.ndarray:
@@ -95,35 +116,32 @@ class World:
     # -- kinematics --------------------------------------------------------------------
     def position(self, i: int, t: float) -> tuple[float, float]:
         """Exact position of robot ``i`` at time ``t``."""
-        p0 = self._p0[i]
-        if not self._moving[i]:
-            return float(p0[0]), float(p0[1])
-        v = self._v[i]
         dt = t - self._t0[i]
-        x, _ = _fold1(p0[0] + v[0] * dt, self.width)
-        y, _ = _fold1(p0[1] + v[1] * dt, self.height)
-        return float(x), float(y)
+        return (
+            _fold_scalar(self._x0[i] + self._vx[i] * dt, self.width),
+            _fold_scalar(self._y0[i] + self._vy[i] * dt, self.height),
+        )
 
     def positions(self, t: float, idx: np.ndarray | None = None) -> np.ndarray:
         """Exact positions at time ``t`` of all robots, or of the robots ``idx``."""
-        if idx is None:
-            p0, t0, v = self._p0, self._t0, self._v
-        else:
-            p0, t0, v = self._p0[idx], self._t0[idx], self._v[idx]
-        raw = p0 + v * (t - t0)[:, None]
-        x, _ = _fold(raw[:, 0], self.width)
-        y, _ = _fold(raw[:, 1], self.height)
+        x0, y0 = np.array(self._x0), np.array(self._y0)
+        t0, vx, vy = np.array(self._t0), np.array(self._vx), np.array(self._vy)
+        if idx is not None:
+            x0, y0, t0, vx, vy = x0[idx], y0[idx], t0[idx], vx[idx], vy[idx]
+        dt = t - t0
+        x, _ = _fold(x0 + vx * dt, self.width)
+        y, _ = _fold(y0 + vy * dt, self.height)
         return np.column_stack((x, y))
 
     def velocity(self, i: int, t: float) -> tuple[float, float]:
         """Actual velocity of robot ``i`` at ``t`` (its sign flipped by past reflections)."""
-        if not self._moving[i]:
+        vx, vy = self._vx[i], self._vy[i]
+        if vx == 0.0 and vy == 0.0:
             return 0.0, 0.0
-        v = self._v[i]
         dt = t - self._t0[i]
-        _, sx = _fold1(self._p0[i, 0] + v[0] * dt, self.width)
-        _, sy = _fold1(self._p0[i, 1] + v[1] * dt, self.height)
-        return float(v[0] * sx), float(v[1] * sy)
+        _, sx = _fold1(self._x0[i] + vx * dt, self.width)
+        _, sy = _fold1(self._y0[i] + vy * dt, self.height)
+        return vx * sx, vy * sy
 
     def set_velocity(self, i: int, t: float, vx: float, vy: float) -> None:
         """Re-base robot ``i`` at time ``t`` and give it velocity ``(vx, vy)`` (clipped)."""
@@ -132,10 +150,13 @@ class World:
             scale = self.max_speed / speed
             vx, vy, speed = vx * scale, vy * scale, self.max_speed
         x, y = self.position(i, t)
-        self._p0[i, 0], self._p0[i, 1] = x, y
-        self._t0[i] = t
-        self._v[i, 0], self._v[i, 1] = vx, vy
-        self._moving[i] = speed > 0.0
+        self._x0[i], self._y0[i], self._t0[i] = x, y, t
+        self._vx[i], self._vy[i] = vx, vy
+        now_moving = speed > 0.0
+        if now_moving != self._moving[i]:
+            self._moving_count += 1 if now_moving else -1
+        self._moving[i] = now_moving
+        self._epoch += 1
         self.moved_since[i] = True
         if speed > self._grid_speed:
             self._grid_speed = speed
@@ -144,9 +165,9 @@ class World:
         """Place robot ``i`` at ``(x, y)`` at time ``t`` (used by scenario set-up only)."""
         if not (0.0 <= x <= self.width and 0.0 <= y <= self.height):
             raise ValueError(f"robot {i}: position ({x}, {y}) is outside the arena")
-        self._p0[i] = (x, y)
-        self._t0[i] = t
+        self._x0[i], self._y0[i], self._t0[i] = float(x), float(y), t
         self._grid_time = -math.inf
+        self._epoch += 1
         self.moved_since[i] = True
 
     # -- spatial index -----------------------------------------------------------------
@@ -159,46 +180,72 @@ class World:
         keys = rows * self._ncols + cols
         order = np.argsort(keys, kind="stable")
         sorted_keys = keys[order]
-        bounds = np.flatnonzero(np.diff(sorted_keys)) + 1
-        starts = np.concatenate(([0], bounds))
-        ends = np.concatenate((bounds, [self.n]))
-        self._grid = {int(sorted_keys[s]): order[s:e] for s, e in zip(starts, ends, strict=True)}
+        bounds = (np.flatnonzero(np.diff(sorted_keys)) + 1).tolist()
+        order_list = order.tolist()
+        key_list = sorted_keys.tolist()
+        grid = {}
+        for s, e in zip([0, *bounds], [*bounds, self.n], strict=True):
+            grid[key_list[s]] = order_list[s:e]
+        self._grid = grid
         self._grid_time = t
-        self._grid_speed = float(np.max(np.hypot(self._v[:, 0], self._v[:, 1]))) if self.n else 0.0
+        self._grid_speed = max(map(math.hypot, self._vx, self._vy), default=0.0)
         self.rebuilds += 1
 
-    def _candidates(self, x: float, y: float) -> np.ndarray:
-        c, r = int(x // self._cell), int(y // self._cell)
-        grid, ncols = self._grid, self._ncols
-        parts = []
-        for rr in (r - 1, r, r + 1):
-            base = rr * ncols
-            for cc in (c - 1, c, c + 1):
-                cell = grid.get(base + cc)
-                if cell is not None:
-                    parts.append(cell)
-        if not parts:
-            return np.empty(0, dtype=np.int64)
-        return np.concatenate(parts) if len(parts) > 1 else parts[0]
+    def within(self, i: int, t: float, radius: float) -> list[tuple[int, float, float, float]]:
+        """Robots within ``radius`` of robot ``i`` at ``t``, sorted by id.
 
-    def within(self, i: int, t: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
-        """Ids (sorted) and relative positions of robots within ``radius`` of robot ``i``.
+        Returns
+        -------
+        list of (id, dx, dy, d2)
+            Relative position (other minus self) and squared distance.
 
         ``radius`` must not exceed the ``cell_range`` the world was built with.
         """
+        if self._moving_count == 0:
+            if self._memo_epoch != self._epoch:
+                self._memo.clear()
+                self._memo_epoch = self._epoch
+            key = (i, radius)
+            found = self._memo.get(key)
+            if found is None:
+                found = self._memo[key] = self._search(i, t, radius)
+            return found
+        return self._search(i, t, radius)
+
+    def _search(self, i: int, t: float, radius: float) -> list[tuple[int, float, float, float]]:
         if radius > self._range:
             raise ValueError(f"query radius {radius} exceeds the indexed range {self._range}")
         self._refresh(t)
         x, y = self.position(i, t)
-        cand = self._candidates(x, y)
-        if len(cand) == 0:
-            return cand, np.empty((0, 2))
-        rel = self.positions(t, cand) - (x, y)
-        d2 = rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]
-        keep = (d2 <= radius * radius) & (cand != i)
-        ids, rel = cand[keep], rel[keep]
-        order = np.argsort(ids)
-        return ids[order], rel[order]
+        w, h, cell = self.width, self.height, self._cell
+        x0, y0, t0, vx, vy = self._x0, self._y0, self._t0, self._vx, self._vy
+        c, r = int(x // cell), int(y // cell)
+        r2 = radius * radius
+        grid, ncols = self._grid, self._ncols
+        out = []
+        for row in (r - 1, r, r + 1):
+            base = row * ncols
+            for col in (c - 1, c, c + 1):
+                members = grid.get(base + col)
+                if members is None:
+                    continue
+                for j in members:
+                    dt = t - t0[j]
+                    dx = x0[j] + vx[j] * dt
+                    if not 0.0 <= dx <= w:
+                        dx = _fold_scalar(dx, w)
+                    dx -= x
+                    if dx > radius or dx < -radius:
+                        continue
+                    dy = y0[j] + vy[j] * dt
+                    if not 0.0 <= dy <= h:
+                        dy = _fold_scalar(dy, h)
+                    dy -= y
+                    d2 = dx * dx + dy * dy
+                    if d2 <= r2 and j != i:
+                        out.append((j, dx, dy, d2))
+        out.sort()
+        return out
 
     def walls_near(self, i: int, t: float, radius: float) -> tuple[Wall, ...]:
         """Walls within ``radius`` of robot ``i``, as inward normals and distances."""

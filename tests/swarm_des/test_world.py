@@ -45,10 +45,12 @@ def test_never_leaves_arena_and_index_matches_brute_force(n, seed, times):
         pos = w.positions(t)
         assert (pos >= 0).all() and (pos[:, 0] <= 3).all() and (pos[:, 1] <= 3).all()
         for i in range(n):
-            ids, rel = w.within(i, t, 0.65)
+            found = w.within(i, t, 0.65)
+            ids = [f[0] for f in found]
             d = np.hypot(*(pos - pos[i]).T)
             expect = [j for j in range(n) if j != i and d[j] <= 0.65]
-            assert ids.tolist() == expect
+            assert ids == expect
+            rel = np.array([f[1:3] for f in found]).reshape(-1, 2)
             assert np.allclose(rel, pos[ids] - pos[i])
 
 
