@@ -1,0 +1,757 @@
+"""Aggregation (stage 1): dormant / active / in-group robots gather into one group.
+
+The robot state machine of spec section 3.1, made asynchronous and fully distributed as in
+section 11: a robot knows only what it senses, what its neighbours' beacons and messages
+told it, and what it remembers.
+
+* **dormant**: moves straight (walls reflect, with the anti-perpendicular deviation of
+  spec 2.3), ignores groups except that it keeps away from the largest one it hears, until
+  its own timer fires.
+* **active**: a free robot.  On hearing a group member it sends ``JoinReq`` to the closest
+  member of the largest group it hears; otherwise it sends ``PairReq`` to its closest free
+  neighbour (only pairs containing a seed may found a group).  Requests time out.
+* **in-group**: keeps its links and adjusts its position (the formation's motion rule);
+  gossips the group record (:class:`~protocols.aggregation_msgs.GroupInfo`) in its beacons;
+  disbands its group when it expires (10 s + 5 s per joiner, not while dominant) or meets a
+  larger group, by a flooded ``Disband``.
+
+Free and dormant robots need no control tick (they move straight and react to beacons), so
+they pause their ticks: this is what keeps large swarms cheap.  Members tick.
+
+The formation-specific parts (where to join, how to move, the link set) are methods that
+:class:`~protocols.aggregation_chain.ChainAggregation` overrides for the line and the loop.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from protocols import rules
+from protocols.aggregation_msgs import (
+    ACTIVE,
+    CHAIN,
+    DORMANT,
+    JOINING,
+    MEMBER,
+    PAIRING,
+    STATE_LABELS,
+    Beacon,
+    Disband,
+    GroupInfo,
+    Insert,
+    JoinAck,
+    JoinNack,
+    JoinReq,
+    Leave,
+    PairAck,
+    PairNack,
+    PairReq,
+    make_gid,
+    slot_bit,
+    slots_upto,
+)
+from protocols.base import Protocol
+
+__all__ = ["AggregationParams", "AggregationProtocol", "FORMATIONS"]
+
+FORMATIONS = ("network", "line", "loop")
+EXPIRED = -1  # Disband.winner of an expired group
+BROKEN = -2  # Disband.winner of a line / loop that lost a link: disbands even a dominant group
+_IN_GROUP = (MEMBER, CHAIN)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class AggregationParams:
+    """Design parameters of the aggregation protocol (every robot is built with them).
+
+    Attributes
+    ----------
+    formation : {"network", "line", "loop"}
+        The shape the group takes.
+    spacing : float
+        Desired spacing ``D`` (0.8 of the 0.65 range in the reference).
+    spring_gain, dead_zone : float
+        The spring rule of spec 2.5.
+    tolerance : float
+        Arrival / spacing tolerance of the line and loop mergers.
+    beacon_period : float
+        Seconds between beacons (every robot, every state).
+    beacon_stale : float
+        Beacon information older than this is not acted on.
+    silent_after : float
+        A sensed member whose beacons stopped this long ago is tombstoned (crashed).
+    handshake_timeout : float
+        Pairing and join requests time out after this.
+    merge_timeout : float
+        A line / loop merger that has not reached its slot after this gives up.
+    group_life, join_bonus : float
+        Group life at creation and its extension per joiner (deadline rule of 11.3).
+    lost_after : float
+        A member with no same-group neighbour for this long leaves (goes dormant).
+    dead_memory : float
+        How long a disbanded group id is ignored (longer than any message in flight).
+    grace : float
+        The size estimate must equal N this long before the robot declares the stage over.
+    settled_poll : float
+        A member at rest polls at this period instead of every control tick.
+    wall_deviation : bool
+        Apply the reference's anti-perpendicular wall deviation to straight movers.
+    """
+
+    formation: str = "network"
+    spacing: float = 0.52
+    spring_gain: float = 0.5
+    dead_zone: float = 0.08
+    tolerance: float = 0.06
+    beacon_period: float = 0.25
+    beacon_stale: float = 0.6
+    silent_after: float = 1.5
+    handshake_timeout: float = 0.15
+    merge_timeout: float = 4.0
+    group_life: float = 10.0
+    join_bonus: float = 5.0
+    lost_after: float = 0.5
+    dead_memory: float = 1.0
+    grace: float = 3.0
+    settled_poll: float = 0.2
+    wall_deviation: bool = True
+
+    def __post_init__(self) -> None:
+        if self.formation not in FORMATIONS:
+            raise ValueError(
+                f"AggregationParams.formation: must be one of {FORMATIONS}; got {self.formation!r}"
+            )
+        for name in ("spacing", "beacon_period", "handshake_timeout", "grace", "lost_after"):
+            if not getattr(self, name) > 0:
+                raise ValueError(
+                    f"AggregationParams.{name}: must be > 0; got {getattr(self, name)!r}"
+                )
+
+
+class AggregationProtocol(Protocol):
+    """One robot's brain for stage 1, the network formation (base of line and loop).
+
+    Parameters
+    ----------
+    params : AggregationParams
+        Shared design parameters.
+    seed : bool
+        Whether this robot is a seed (may found a group).  A swarm without the seed
+        mechanism builds every robot with ``seed=True``.
+
+    Notes
+    -----
+    Observer-readable attributes (never read by other robots): ``state``, ``gid`` (-1 when
+    none), ``size_estimate``, ``detected_at``, ``groups_founded``, ``disbands_started``.
+    """
+
+    def __init__(self, params: AggregationParams, *, seed: bool = False) -> None:
+        self.p = params
+        self.seed = seed
+        self.state = DORMANT
+        self.k = -1  # index of my latest join slot (only I increment it)
+        self.counter = 0  # groups I founded (part of the group id)
+        self._clear_group()
+        self.table: dict[int, tuple[float, Beacon]] = {}
+        self.dead: dict[int, float] = {}
+        self.pending = -1  # robot a handshake is waiting on
+        self.pending_gid = -1
+        self.links: set[int] = set()
+        self.lost_since: float | None = None
+        self.full_since: float | None = None
+        self.detected_at: float | None = None
+        self.groups_founded = 0
+        self.disbands_started = 0
+        self.notified: dict[int, float] = {}
+        self.polling = False
+        self.last_heard = -math.inf
+        self.beacons_sent = 0
+        self._dispatch = {
+            Beacon: self._on_beacon,
+            PairReq: self._on_pair_req,
+            PairAck: self._on_pair_ack,
+            PairNack: self._on_pair_nack,
+            JoinReq: self._on_join_req,
+            JoinAck: self._on_join_ack,
+            JoinNack: self._on_join_nack,
+            Leave: self._on_leave,
+            Disband: self._on_disband,
+            Insert: self._on_insert,
+        }
+
+    # ---- group record --------------------------------------------------------------------
+    def _clear_group(self) -> None:
+        self.gid = -1
+        self.t0 = 0.0
+        self.joined = 0
+        self.left = 0
+        self.chain = 0
+        self.dominant = False
+
+    @property
+    def size_estimate(self) -> int:
+        """Live members of my group as far as I know (0 outside a group)."""
+        if self.gid < 0:
+            return 0
+        return (self.joined & ~self.left).bit_count()
+
+    def deadline(self) -> float:
+        """Group deadline derived from membership (spec 11.3); ``inf`` once dominant."""
+        if self.dominant:
+            return math.inf
+        return self.t0 + self.p.group_life + self.p.join_bonus * (self.joined.bit_count() - 2)
+
+    def group_info(self) -> GroupInfo:
+        """An immutable copy of my group record, for beacons and acks."""
+        return GroupInfo(self.gid, self.t0, self.joined, self.left, self.chain, self.dominant)
+
+    def _adopt(self, g: GroupInfo) -> None:
+        self.gid, self.t0 = g.gid, g.t0
+        self.joined, self.left, self.chain, self.dominant = g.joined, g.left, g.chain, g.dominant
+
+    def _merge(self, g: GroupInfo) -> None:
+        self.t0 = min(self.t0, g.t0)
+        self.joined |= g.joined
+        self.left |= g.left
+        self.chain |= g.chain
+        self.dominant = self.dominant or g.dominant
+
+    def _is_dead(self, gid: int, now: float) -> bool:
+        t = self.dead.get(gid)
+        return t is not None and now - t < self.p.dead_memory
+
+    # ---- kernel handlers -----------------------------------------------------------------
+    def on_init(self, ctx: Any) -> None:
+        """Still asleep: start moving straight on a random heading."""
+        self._random_heading(ctx)
+        ctx.set_state("dormant")
+
+    def on_start(self, ctx: Any) -> None:
+        """Wake up (kernel dormant timer over): become active, start beaconing."""
+        self._become_active(ctx)
+        ctx.set_timer("beacon", float(ctx.rng.random()) * self.p.beacon_period)
+
+    def on_message(self, ctx: Any, sender: int, msg: Any) -> None:
+        """Dispatch by message type."""
+        handler = self._dispatch.get(type(msg))
+        if handler is not None:
+            handler(ctx, sender, msg)
+
+    def on_timer(self, ctx: Any, name: str, data: Any) -> None:
+        """Beacons, wake-up from dormancy, handshake time-outs, wall bounces, polling."""
+        if name == "beacon":
+            self._beacon(ctx)
+            ctx.set_timer("beacon", self.p.beacon_period)
+        elif name == "wake":
+            if self.state == DORMANT:
+                self._become_active(ctx)
+                self._free_decide(ctx)
+        elif name == "handshake":
+            if self.state in (PAIRING, JOINING) and data == self.pending:
+                self._become_active(ctx)
+        elif name == "wall":
+            self._wall_bounce(ctx)
+        elif name == "poll":
+            if self.state in _IN_GROUP:
+                self.on_tick(ctx)
+        else:
+            self._on_other_timer(ctx, name, data)
+
+    def on_tick(self, ctx: Any) -> None:
+        """Members only (free and dormant robots pause their ticks)."""
+        if self.state not in _IN_GROUP:
+            ctx.pause_ticks()
+            return
+        now = ctx.now
+        n = ctx.config.robots
+        size = self.size_estimate
+        if not self.dominant and size * 2 > n:
+            self.dominant = True
+        if not self.dominant and now > self.deadline():
+            self._disband(ctx, EXPIRED, 0)
+            return
+        if size <= 1:  # everybody else left: nothing to keep
+            self._dissolve(ctx)
+            return
+        loc = self._group_neighbours(ctx)
+        if not loc:
+            if self.lost_since is None:
+                self.lost_since = now
+            elif now - self.lost_since > self.p.lost_after:
+                self._leave_lost(ctx)
+                return
+        else:
+            self.lost_since = None
+        self._detect(ctx, size, n)
+        moving = self._member_motion(ctx, loc)
+        self._set_polling(ctx, not moving)
+
+    # ---- beacons -------------------------------------------------------------------------
+    def _beacon_msg(self) -> Beacon:
+        g = self.group_info() if self.state in _IN_GROUP else None
+        return Beacon(self.state, self.seed, self.k, g)
+
+    def _beacon(self, ctx: Any) -> None:
+        ctx.broadcast(self._beacon_msg())
+        self.beacons_sent += 1
+        if self.state in _IN_GROUP and self.beacons_sent % 4 == 0:
+            self._silent_repair(ctx)  # about once a second: crashes are rare, sensing is not
+        elif self.p.wall_deviation:
+            self._schedule_wall(ctx)
+        if self.state == ACTIVE:
+            self._free_decide(ctx)
+        if len(self.table) > 64:
+            self._prune_table(ctx.now)
+
+    def _prune_table(self, now: float) -> None:
+        old = now - 4.0 * self.p.beacon_stale
+        for j in [j for j, (t, _b) in self.table.items() if t < old]:
+            del self.table[j]
+
+    def _on_beacon(self, ctx: Any, s: int, b: Beacon) -> None:
+        now = ctx.now
+        self.table[s] = (now, b)
+        self.last_heard = now
+        st = self.state
+        if st in _IN_GROUP:
+            self._member_hears(ctx, s, b)
+        elif st == ACTIVE:
+            if b.state in _IN_GROUP or b.state == ACTIVE:
+                self._free_decide(ctx)
+        elif st == DORMANT and b.state in _IN_GROUP:
+            self._dormant_repel(ctx)
+
+    def _member_hears(self, ctx: Any, s: int, b: Beacon) -> None:
+        n = ctx.config.robots
+        g = b.group
+        if g is not None and g.gid == self.gid:
+            self._merge(g)
+            mine = slot_bit(s, b.k, n)
+            if not (self.joined & mine) and not (self.left & mine):
+                self.joined |= mine  # the sender asserts its membership
+            older = slots_upto(s, b.k - 1, n) if b.k > 0 else 0
+            self.left |= self.joined & older & ~self.left
+            me = slot_bit(ctx.id, self.k, n)
+            if self.left & me:  # somebody tombstoned me by mistake: take a fresh slot
+                self.k += 1
+                self.joined |= slot_bit(ctx.id, self.k, n)
+                if self.state == CHAIN:
+                    self.chain |= slot_bit(ctx.id, self.k, n)
+                ctx.record("reslot", gid=self.gid, k=self.k)
+            return
+        # The sender is not with my group: tombstone whatever slot of its I still count.
+        k = b.k - 1 if b.state in (PAIRING, JOINING) else b.k
+        if k >= 0:
+            stale = self.joined & ~self.left & slots_upto(s, k, n)
+            if stale:
+                self.left |= stale
+        if g is not None and b.state in _IN_GROUP and not self._is_dead(g.gid, ctx.now):
+            mine = (self.size_estimate, self.gid)
+            if mine < (g.size, g.gid) and not self.dominant:
+                self._disband(ctx, g.gid, g.size)
+
+    def _silent_repair(self, ctx: Any) -> None:
+        """Tombstone sensed members whose beacons stopped (crashed robots)."""
+        now = ctx.now
+        n = ctx.config.robots
+        live = self.joined & ~self.left
+        for nb in ctx.sense():
+            e = self.table.get(nb.id)
+            if e is None or now - e[0] < self.p.silent_after:
+                continue
+            stale = live & slots_upto(nb.id, e[1].k, n)
+            if stale:
+                self.left |= stale
+
+    # ---- free robots ---------------------------------------------------------------------
+    def _become_active(self, ctx: Any) -> None:
+        self.state = ACTIVE
+        self.pending = -1
+        self.pending_gid = -1
+        ctx.cancel_timer("handshake")
+        ctx.pause_ticks()
+        ctx.set_state(STATE_LABELS[ACTIVE])
+        v = ctx.velocity
+        if v[0] == 0.0 and v[1] == 0.0:
+            self._random_heading(ctx)
+
+    def _survey(self, ctx: Any) -> tuple[dict[int, list[tuple[float, int, Beacon]]], list]:
+        """Groups and free robots around me, from sensing and fresh beacons."""
+        now = ctx.now
+        fresh = now - self.p.beacon_stale
+        groups: dict[int, list[tuple[float, int, Beacon]]] = {}
+        free: list[tuple[float, int, bool]] = []
+        table = self.table
+        for nb in ctx.sense():
+            e = table.get(nb.id)
+            if e is None or e[0] < fresh:
+                continue
+            b = e[1]
+            if b.state in _IN_GROUP:
+                gid = b.group.gid
+                if gid != self.gid and not self._is_dead(gid, now):
+                    groups.setdefault(gid, []).append((nb.dist, nb.id, b))
+            elif b.state == ACTIVE or b.state == PAIRING:
+                free.append((nb.dist, nb.id, b.seed))
+        return groups, free
+
+    @staticmethod
+    def _largest(groups: dict[int, list[tuple[float, int, Beacon]]]) -> tuple[int, int]:
+        """(gid, size) of the largest group heard: estimates, ties broken by id."""
+        best = (-1, -1)
+        for gid, members in groups.items():
+            size = max(m[2].group.size for m in members)
+            if (size, gid) > (best[1], best[0]):
+                best = (gid, size)
+        return best
+
+    def _notify_smaller(self, ctx: Any, groups: dict, winner: int, size_w: int) -> None:
+        """Ask the groups smaller than ``winner`` to disband (a free robot sees both)."""
+        now = ctx.now
+        for gid in sorted(groups):
+            if gid == winner or now - self.notified.get(gid, -math.inf) < 1.0:
+                continue
+            members = groups[gid]
+            size = max(m[2].group.size for m in members)
+            if (size, gid) < (size_w, winner):
+                self.notified[gid] = now
+                ctx.send(min(members)[1], Disband(gid, winner, size_w, size))
+
+    def _free_decide(self, ctx: Any) -> None:
+        if self.state != ACTIVE or ctx.now - self.last_heard > self.p.beacon_stale:
+            return  # nobody heard recently: nothing to decide (and no sensing to pay for)
+        groups, free = self._survey(ctx)
+        if groups:
+            gid, size = self._largest(groups)
+            if len(groups) > 1:
+                self._notify_smaller(ctx, groups, gid, size)
+            choice = self._choose_join(ctx, gid, groups[gid])
+            if choice is None:
+                return
+            host, side = choice
+            self.k += 1
+            self._await(ctx, JOINING, host, gid)
+            ctx.send(host, JoinReq(gid, self.k, side))
+            return
+        if free:
+            dist, j, seed = min(free)
+            if not (self.seed or seed):
+                return
+            self.k += 1
+            self._await(ctx, PAIRING, j, -1)
+            ctx.send(j, PairReq(self.k))
+
+    def _await(self, ctx: Any, state: int, target: int, gid: int) -> None:
+        self.state = state
+        self.pending = target
+        self.pending_gid = gid
+        ctx.set_timer("handshake", self.p.handshake_timeout, target)
+
+    # ---- pairing -------------------------------------------------------------------------
+    def _closest_free(self, ctx: Any, include: int) -> int:
+        fresh = ctx.now - self.p.beacon_stale
+        best = (math.inf, -1)
+        for nb in ctx.sense():
+            e = self.table.get(nb.id)
+            ok = nb.id == include or (
+                e is not None and e[0] >= fresh and e[1].state in (ACTIVE, PAIRING)
+            )
+            if ok and (nb.dist, nb.id) < best:
+                best = (nb.dist, nb.id)
+        return best[1]
+
+    def _on_pair_req(self, ctx: Any, s: int, m: PairReq) -> None:
+        crossing = self.state == PAIRING and self.pending == s
+        if crossing and ctx.id > s:
+            return  # crossing requests: the lower id founds; wait for its ack
+        e = self.table.get(s)
+        seed_ok = self.seed or (e is not None and e[1].seed)
+        ok = (self.state == ACTIVE or crossing) and seed_ok and self._closest_free(ctx, s) == s
+        if not ok:
+            ctx.send(s, PairNack())
+            return
+        self._found(ctx, s, m.k)
+
+    def _found(self, ctx: Any, partner: int, partner_k: int) -> None:
+        n = ctx.config.robots
+        self.counter += 1
+        self.k += 1
+        self.gid = make_gid(ctx.id, self.counter)
+        self.t0 = ctx.now
+        self.joined = slot_bit(ctx.id, self.k, n) | slot_bit(partner, partner_k, n)
+        self.left = 0
+        self.chain = 0
+        self.dominant = False
+        self.groups_founded += 1
+        ctx.record("group_formed", gid=self.gid, partner=partner)
+        ack = PairAck(self.group_info(), partner_k)
+        self._become_member(ctx)
+        self._on_founded(ctx, partner)
+        ctx.send(partner, ack)
+
+    def _on_pair_ack(self, ctx: Any, s: int, m: PairAck) -> None:
+        if self.state == PAIRING and self.pending == s and m.k == self.k:
+            self._adopt(m.group)
+            self._become_member(ctx)
+            self._on_paired(ctx, s)
+        else:
+            ctx.send(s, Leave(m.group.gid, m.k))
+
+    def _on_pair_nack(self, ctx: Any, s: int, m: PairNack) -> None:
+        if self.state == PAIRING and self.pending == s:
+            self._become_active(ctx)
+
+    # ---- joining -------------------------------------------------------------------------
+    def _on_join_req(self, ctx: Any, s: int, m: JoinReq) -> None:
+        if self.state not in _IN_GROUP or m.gid != self.gid:
+            ctx.send(s, JoinNack(m.gid))
+            return
+        slot = self._accept_join(ctx, s, m)
+        if slot is None:
+            ctx.send(s, JoinNack(m.gid))
+            return
+        self.joined |= slot_bit(s, m.k, ctx.config.robots)
+        ctx.send(s, JoinAck(self.group_info(), m.k, slot[0], slot[1]))
+
+    def _on_join_ack(self, ctx: Any, s: int, m: JoinAck) -> None:
+        current = self.pending == s and m.group.gid == self.pending_gid and m.k == self.k
+        if self.state == JOINING and current:
+            if self._is_dead(m.group.gid, ctx.now):
+                ctx.send(s, Leave(m.group.gid, m.k))
+                self._become_active(ctx)
+                return
+            self._adopt(m.group)
+            self._become_member(ctx)
+            self._on_joined(ctx, s, m)
+        else:
+            ctx.send(s, Leave(m.group.gid, m.k))
+
+    def _on_join_nack(self, ctx: Any, s: int, m: JoinNack) -> None:
+        if self.state == JOINING and self.pending == s:
+            self._become_active(ctx)
+
+    def _on_leave(self, ctx: Any, s: int, m: Leave) -> None:
+        if self.state in _IN_GROUP and m.gid == self.gid:
+            self.left |= self.joined & slot_bit(s, m.k, ctx.config.robots)
+
+    def _become_member(self, ctx: Any) -> None:
+        ctx.cancel_timer("handshake")
+        ctx.cancel_timer("wake")
+        ctx.cancel_timer("wall")
+        self.state = MEMBER
+        self.pending = -1
+        self.lost_since = None
+        self.full_since = None
+        ctx.set_state(STATE_LABELS[MEMBER])
+        ctx.set_velocity(0.0, 0.0)
+        self._set_polling(ctx, False)
+
+    # ---- leaving and disbanding ----------------------------------------------------------
+    def _on_disband(self, ctx: Any, s: int, m: Disband) -> None:
+        now = ctx.now
+        self.dead[m.gid] = now
+        self.table.pop(s, None)
+        if self.state in _IN_GROUP and m.gid == self.gid:
+            if self.dominant and m.winner != BROKEN:
+                return
+            if m.winner >= 0 and (self.size_estimate, self.gid) >= (m.size_winner, m.winner):
+                return  # my estimate says we are the larger group: refuse (spec 11.3)
+            ctx.broadcast(m)  # flood once: I am leaving the group now
+            self._go_dormant(ctx)
+        elif self.state in (PAIRING, JOINING) and self.pending_gid == m.gid:
+            self._become_active(ctx)
+
+    def _disband(self, ctx: Any, winner: int, size_winner: int) -> None:
+        """Start the disband flood of my own group and go dormant."""
+        self.disbands_started += 1
+        ctx.record("disband", gid=self.gid, winner=winner, size=self.size_estimate)
+        self.dead[self.gid] = ctx.now
+        ctx.broadcast(Disband(self.gid, winner, size_winner, self.size_estimate))
+        self._go_dormant(ctx)
+
+    def _dissolve(self, ctx: Any) -> None:
+        """My group has no other live member: drop it quietly and look again."""
+        self.dead[self.gid] = ctx.now
+        self._leave_group(ctx)
+        self._become_active(ctx)
+
+    def _leave_lost(self, ctx: Any) -> None:
+        """No same-group neighbour for a while (spec 11.5.5): leave singly, go dormant."""
+        ctx.record("lost", gid=self.gid)
+        self.dead[self.gid] = ctx.now
+        self._go_dormant(ctx)
+
+    def _leave_group(self, ctx: Any) -> None:
+        for j in sorted(self.links):
+            ctx.unlink(j)
+        self.links.clear()
+        self._set_polling(ctx, False)
+        self._clear_group()
+
+    def _go_dormant(self, ctx: Any, heading: float | None = None) -> None:
+        if heading is None and self.state in _IN_GROUP:
+            heading = self._leave_heading(ctx)
+        self._leave_group(ctx)
+        self.state = DORMANT
+        self.pending = -1
+        ctx.cancel_timer("handshake")
+        ctx.pause_ticks()
+        ctx.set_state(STATE_LABELS[DORMANT])
+        if heading is None:
+            self._random_heading(ctx)
+        else:
+            ctx.set_velocity(*rules.heading_vector(heading, ctx.config.speed))
+        lo, hi = ctx.config.dormant
+        ctx.set_timer("wake", float(ctx.rng.uniform(lo, hi)) if hi > lo else lo)
+
+    # ---- members -------------------------------------------------------------------------
+    def _group_neighbours(self, ctx: Any) -> list[tuple[int, float, float, float]]:
+        """Sensed robots whose fresh beacon says they are in my group."""
+        fresh = ctx.now - self.p.beacon_stale
+        gid = self.gid
+        out = []
+        table = self.table
+        for nb in ctx.sense():
+            e = table.get(nb.id)
+            if e is not None and e[0] >= fresh:
+                g = e[1].group
+                if g is not None and g.gid == gid:
+                    out.append(nb)
+        return out
+
+    def _detect(self, ctx: Any, size: int, n: int) -> None:
+        if self._stage_complete(size, n):
+            if self.full_since is None:
+                self.full_since = ctx.now
+            elif self.detected_at is None and ctx.now - self.full_since >= self.p.grace:
+                self.detected_at = ctx.now
+                ctx.record("aggregation_detected", gid=self.gid, size=size)
+        else:
+            self.full_since = None
+
+    def _stage_complete(self, size: int, n: int) -> bool:
+        return size == n
+
+    def _set_polling(self, ctx: Any, poll: bool) -> None:
+        """At rest, poll slowly by timer instead of ticking every control period."""
+        if poll and not self.polling:
+            self.polling = True
+            ctx.pause_ticks()
+            ctx.set_timer("poll", self.p.settled_poll)
+        elif poll:
+            ctx.set_timer("poll", self.p.settled_poll)
+        elif self.polling or self.state in _IN_GROUP:
+            self.polling = False
+            ctx.cancel_timer("poll")
+            if self.state in _IN_GROUP:
+                ctx.resume_ticks()
+
+    def _update_links(self, ctx: Any, ids: list[int]) -> None:
+        new = set(ids)
+        for j in sorted(self.links - new):
+            ctx.unlink(j)
+        for j in sorted(new - self.links):
+            ctx.link(j)
+        self.links = new
+
+    # ---- motion --------------------------------------------------------------------------
+    def _random_heading(self, ctx: Any) -> None:
+        h = float(ctx.rng.uniform(-np.pi, np.pi))
+        ctx.set_velocity(*rules.heading_vector(h, ctx.config.speed))
+
+    def _dormant_repel(self, ctx: Any) -> None:
+        """Dormant robots head away from the closest member of the largest group heard."""
+        groups, _free = self._survey(ctx)
+        if not groups:
+            return
+        gid, size = self._largest(groups)
+        if len(groups) > 1:
+            self._notify_smaller(ctx, groups, gid, size)
+        near = min(groups[gid])
+        b = next(nb for nb in ctx.sense() if nb.id == near[1])
+        h = math.atan2(-b.dy, -b.dx)
+        ctx.set_velocity(*rules.heading_vector(h, ctx.config.speed))
+        if self.p.wall_deviation:
+            self._schedule_wall(ctx)
+
+    def _schedule_wall(self, ctx: Any) -> None:
+        vx, vy = ctx.velocity
+        horizon = self.p.beacon_period
+        for w in ctx.sense_walls():
+            vn = vx * w.nx + vy * w.ny
+            if vn < 0.0:
+                t = w.dist / -vn
+                if t < horizon:
+                    ctx.set_timer("wall", t + 1e-4)
+                    return
+
+    def _wall_bounce(self, ctx: Any) -> None:
+        if self.state in _IN_GROUP:
+            return
+        walls = ctx.sense_walls()
+        if not walls:
+            return
+        w = min(walls, key=lambda w: w.dist)
+        if w.dist > 0.02:
+            return
+        v = np.array(ctx.velocity)
+        n = np.array([w.nx, w.ny])
+        if float(v @ n) < 0.0:
+            v = rules.reflect(v, n)
+        v = rules.deviate_from_normal(v, n)
+        ctx.set_velocity(float(v[0]), float(v[1]))
+
+    def _member_motion(self, ctx: Any, loc: list) -> bool:
+        """Network rule (spec 3.1 physics); returns whether the robot moves."""
+        self._update_links(ctx, [nb.id for nb in loc])
+        speed = ctx.config.speed
+        if not loc:
+            ctx.set_velocity(0.0, 0.0)
+            return True  # keep ticking: the lost timer runs on ticks
+        if len(loc) == 1 and self.size_estimate > 2:
+            nb = loc[0]
+            h = rules.orbit_heading(
+                (nb.dx, nb.dy), self.p.spacing, speed * ctx.config.control_period
+            )
+            ctx.set_velocity(*rules.heading_vector(h, speed))
+            return True
+        rel = np.array([(nb.dx, nb.dy) for nb in loc])
+        m = rules.spring_vector(rel, self.p.spacing, self.p.spring_gain)
+        if rules.dead_zone(m, self.p.dead_zone):
+            ctx.set_velocity(0.0, 0.0)
+            return False
+        h = math.atan2(m[1], m[0])
+        ctx.set_velocity(*rules.heading_vector(h, speed))
+        return True
+
+    # ---- formation hooks (network defaults; the chain formations override them) ---------------
+    def _choose_join(self, ctx: Any, gid: int, members: list) -> tuple[int, int] | None:
+        """(host, side) to ask for a seat in ``gid``: the closest member."""
+        return min(members)[1], 0
+
+    def _accept_join(self, ctx: Any, s: int, m: JoinReq) -> tuple[int, int] | None:
+        """Host side of a join: the slot granted, or None to refuse."""
+        return (-1, -1)
+
+    def _on_founded(self, ctx: Any, partner: int) -> None:
+        """I founded a group with ``partner``."""
+
+    def _on_paired(self, ctx: Any, founder: int) -> None:
+        """``founder`` accepted my pairing request."""
+
+    def _on_joined(self, ctx: Any, host: int, m: JoinAck) -> None:
+        """``host`` granted me a seat."""
+
+    def _on_insert(self, ctx: Any, s: int, m: Insert) -> None:
+        """A merger took its slot next to me (line and loop only)."""
+
+    def _leave_heading(self, ctx: Any) -> float | None:
+        """Heading of a member leaving on a disband (None: random)."""
+        return None
+
+    def _on_other_timer(self, ctx: Any, name: str, data: Any) -> None:
+        """Formation-specific timers."""

@@ -1,0 +1,174 @@
+"""Full aggregation simulations: formations, faults, determinism, the CLI, acceptance."""
+
+from __future__ import annotations
+
+import json
+
+import networkx as nx
+import pytest
+
+from protocols.aggregation import AggregationParams
+from protocols.aggregation_observe import belief_conflicts, group_graph, is_aggregated
+from protocols.aggregation_run import arena_side, choose_seeds, run_aggregation
+from swarm_des.config import Crash, FaultConfig, RadioConfig, SwarmConfig
+
+N = 30
+CAP = 600.0
+LOSSY = RadioConfig(latency="exp:0.02", loss=0.1)
+
+
+def config(n: int = N, **kw) -> SwarmConfig:
+    side = arena_side(n)
+    return SwarmConfig(robots=n, arena=(side, side), **kw)
+
+
+def check_run(run, formation: str) -> None:
+    s = run.summary
+    assert s["aggregated"], s
+    assert s["aggregated_at_end"] and s["shape_ok"]
+    assert s["inside_arena"]
+    assert s["belief_conflicts"] == 0
+    assert s["detected_time"] is not None and s["detected_time"] >= s["aggregation_time"] - 5
+    g = group_graph(run.sim)
+    assert nx.is_connected(g) and g.number_of_nodes() == N
+    if formation == "line":
+        assert sorted(d for _, d in g.degree()).count(1) == 2
+        assert 0.4 < s["spacing"]["min"] and s["spacing"]["max"] < 0.65
+    if formation == "loop":
+        assert nx.cycle_basis(g) and all(d == 2 for _, d in g.degree())
+        assert 0.45 < s["spacing"]["min"] and s["spacing"]["max"] < 0.6
+
+
+def test_seed_robot_count():
+    assert len(choose_seeds(30, 0.1, 0)) == 3
+    assert len(choose_seeds(100, 0.1, 0)) == 10
+    assert len(choose_seeds(5, 0.1, 0)) == 1  # at least one
+    assert choose_seeds(7, 0.0, 0) == frozenset(range(7))  # no seed mechanism
+    assert choose_seeds(30, 0.1, 1) != choose_seeds(30, 0.1, 2)
+    with pytest.raises(ValueError, match="seed_fraction"):
+        choose_seeds(30, 1.5, 0)
+
+
+def test_arena_side_of_the_spec():
+    assert arena_side(30) == pytest.approx(8.0)
+    assert arena_side(100) == pytest.approx(20.20, abs=0.01)
+
+
+@pytest.mark.parametrize("formation", ["network", "line", "loop"])
+def test_one_run_of_each_formation_aggregates(formation):
+    run = run_aggregation(config(), AggregationParams(formation=formation), seed=1, until=CAP)
+    check_run(run, formation)
+
+
+def test_network_aggregates_with_loss_and_exponential_latency():
+    run = run_aggregation(config(radio=LOSSY), AggregationParams(), seed=2, until=CAP)
+    check_run(run, "network")
+    assert run.result.metrics["messages"]["lost_by_reason"]["loss"] > 0
+
+
+def test_crashes_are_survived_and_the_rest_stays_consistent():
+    crashes = tuple(Crash(robot=i, time=20.0 + i) for i in range(3))
+    cfg = config(faults=FaultConfig(crashes=crashes))
+    run = run_aggregation(cfg, AggregationParams(), seed=3, until=120.0)
+    assert run.result.sim_time > 0
+    assert belief_conflicts(run.sim) <= 1
+    assert run.summary["inside_arena"]
+
+
+def test_chain_break_disbands_cleanly():
+    # A loop member crashing breaks the loop: the group disbands and robots start again.
+    crashes = (Crash(robot=0, time=40.0),)
+    cfg = config(faults=FaultConfig(crashes=crashes))
+    run = run_aggregation(cfg, AggregationParams(formation="loop"), seed=1, until=80.0)
+    kinds = {e.kind for e in run.result.trace}
+    assert "crash" in kinds
+    assert not is_aggregated(run.sim, "loop") or run.summary["belief_conflicts"] == 0
+
+
+def test_same_seed_same_trace_and_different_seed_different_trace():
+    def digest(seed: int) -> str:
+        run = run_aggregation(
+            config(snapshot_interval=1.0), AggregationParams(), seed=seed, until=25.0
+        )
+        return run.result.digest()
+
+    assert digest(4) == digest(4)
+    assert digest(4) != digest(5)
+
+
+def test_cli_json_keys(capsys, tmp_path):
+    from swarm_des.cli import main
+
+    code = main(
+        [
+            "run",
+            "aggregate",
+            "--robots",
+            "12",
+            "--formation",
+            "network",
+            "--seed",
+            "1",
+            "--until",
+            "40",
+            "--snapshot-interval",
+            "2",
+            "--json",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    for key in (
+        "robots",
+        "formation",
+        "seed",
+        "aggregated",
+        "aggregation_time",
+        "detected_time",
+        "groups_formed",
+        "disbands",
+        "messages_sent",
+        "final_network",
+        "wall_s",
+    ):
+        assert key in summary
+    assert {"mean_degree", "cycle_rank", "diameter"} <= set(summary["final_network"])
+    assert (tmp_path / "aggregation.gif").stat().st_size > 0
+    assert (tmp_path / "final_network.png").stat().st_size > 0
+
+
+def test_cli_rejects_a_bad_seed_fraction(capsys):
+    from swarm_des.cli import main
+
+    code = main(["run", "aggregate", "--robots", "10", "--seed-fraction", "2"])
+    assert code == 2
+    assert "--seed-fraction: must be in [0, 1]" in capsys.readouterr().err
+
+
+SWEEP_SEEDS = range(20)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("formation", ["network", "line", "loop"])
+def test_acceptance_sweep_nominal(formation):
+    for seed in SWEEP_SEEDS:
+        run = run_aggregation(
+            config(), AggregationParams(formation=formation), seed=seed, until=CAP, keep_trace=False
+        )
+        check_run(run, formation)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("formation", ["network", "line", "loop"])
+def test_acceptance_sweep_lossy(formation):
+    for seed in range(100, 108):
+        run = run_aggregation(
+            config(radio=LOSSY),
+            AggregationParams(formation=formation),
+            seed=seed,
+            until=CAP,
+            keep_trace=False,
+        )
+        check_run(run, formation)
