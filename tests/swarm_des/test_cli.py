@@ -120,3 +120,14 @@ def test_crash_and_partition_flags(capsys):
     )
     out = json.loads(capsys.readouterr().out)
     assert out["robots"] == 30
+
+
+def test_progress_reporter_only_after_two_seconds(capsys):
+    from swarm_des.cli import _progress
+
+    report = _progress(quiet=False)
+    report(1.0, 0.5)
+    assert capsys.readouterr().err == ""
+    report(12.5, 3.0)
+    assert "sim t=" in capsys.readouterr().err
+    assert _progress(quiet=True) is None

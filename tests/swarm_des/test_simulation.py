@@ -96,3 +96,50 @@ def test_link_graph_declarations():
     assert list(sim.graph.link_graph(0.0).edges) == [(0, 1)]
     b.unlink(0)
     assert list(sim.graph.link_graph(0.0).edges) == []
+
+
+def test_streaming_writer_matches_in_memory_trace(tmp_path):
+    from swarm_des.trace import JsonlWriter, event_to_json
+
+    cfg = SwarmConfig(robots=20, arena=(2.0, 2.0), dormant=(0.0, 1.0), snapshot_interval=0.5)
+    kept = Simulation(cfg, lambda i: EchoMax(), seed=9).run(until=10.0)
+    path = tmp_path / "trace.jsonl"
+    with JsonlWriter(path) as writer:
+        streamed = Simulation(
+            cfg, lambda i: EchoMax(), seed=9, keep_trace=False, writer=writer
+        ).run(until=10.0)
+    assert streamed.trace == () and streamed.snapshots == ()
+    lines = path.read_text().splitlines()
+    expect = sorted(event_to_json(x) for x in (*kept.trace, *kept.snapshots))
+    assert sorted(lines) == expect
+
+
+def test_observers_see_events_snapshots_and_end():
+    from swarm_des.trace import Observer
+
+    class Count(Observer):
+        def __init__(self):
+            self.events = self.snaps = 0
+            self.result = None
+
+        def on_event(self, sim, event):
+            self.events += 1
+
+        def on_snapshot(self, sim, snapshot):
+            self.snaps += 1
+
+        def on_end(self, sim, result):
+            self.result = result
+
+    obs = Count()
+    cfg = SwarmConfig(robots=10, arena=(2.0, 2.0), dormant=(0.0, 0.5), snapshot_interval=0.25)
+    r = Simulation(cfg, lambda i: EchoMax(), seed=2, observers=[obs]).run(until=5.0)
+    assert obs.events == len(r.trace) and obs.snaps == len(r.snapshots) > 0
+    assert obs.result is r
+
+
+def test_snapshots_stop_when_the_run_is_quiescent():
+    cfg = SwarmConfig(robots=10, arena=(2.0, 2.0), dormant=(0.0, 0.5), snapshot_interval=0.1)
+    r = Simulation(cfg, lambda i: EchoMax(), seed=2).run(until=1000.0)
+    assert r.stop_reason == "quiescent"
+    assert r.snapshots[-1].time <= r.sim_time + 0.1
