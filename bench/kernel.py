@@ -5,6 +5,7 @@ Run: ``python bench/kernel.py``. Prints, from one run in one process:
 * messages delivered per wall second (static robots broadcasting every tick),
 * bare simpy timeouts (each with one no-op callback) per wall second,
 * their ratio (target >= 0.33: a delivery costs at most 3x a bare timeout);
+  the two are measured alternately, three times each, and the best of each is kept;
 * sensing cost per robot per tick for 100, 1,000 and 10,000 moving robots at constant
   density, as the difference between a protocol that senses every tick and one that
   does not (same ticks), and the ratio of the largest to the smallest (target <= 2).
@@ -60,6 +61,9 @@ class Walker(Protocol):
             self.seen += len(ctx.sense())
 
 
+ROUNDS = 3
+
+
 def bare_timeouts(n: int, chains: int = 1000) -> float:
     """Bare simpy timeouts per wall second: ``chains`` timeouts pending at any time.
 
@@ -102,13 +106,14 @@ def sensing_cost(robots: int, ticks: int) -> float:
     side = math.sqrt(robots / 6.0)  # constant density: about 6 robots per unit area
     cfg = SwarmConfig(robots=robots, arena=(side, side), dormant=(0.0, 0.0))
     until = ticks * cfg.control_period
-    walls = []
-    for sense in (True, False):
-        sim = Simulation(cfg, lambda i, s=sense: Walker(s), seed=2, keep_trace=False)
-        start = time.perf_counter()
-        sim.run(until=until)
-        walls.append(time.perf_counter() - start)
-    return (walls[0] - walls[1]) / (robots * ticks)
+    best = {True: math.inf, False: math.inf}
+    for _ in range(ROUNDS):  # alternate, keep the best of each: robust to a busy machine
+        for sense in (True, False):
+            sim = Simulation(cfg, lambda i, s=sense: Walker(s), seed=2, keep_trace=False)
+            start = time.perf_counter()
+            sim.run(until=until)
+            best[sense] = min(best[sense], time.perf_counter() - start)
+    return (best[True] - best[False]) / (robots * ticks)
 
 
 def main() -> None:
@@ -119,8 +124,11 @@ def main() -> None:
         f"machine: {platform.machine()}, {platform.python_implementation()} "
         f"{platform.python_version()}, simpy {simpy.__version__}"
     )
-    raw = bare_timeouts(200_000 if args.quick else 1_000_000)
-    rate, count = deliveries(200, 5.0 if args.quick else 20.0)
+    raw = rate = 0.0
+    for _ in range(ROUNDS):  # alternate the two, keep the best of each
+        raw = max(raw, bare_timeouts(200_000 if args.quick else 1_000_000))
+        r, count = deliveries(200, 5.0 if args.quick else 20.0)
+        rate = max(rate, r)
     print(f"bare simpy timeouts per wall second : {raw:12,.0f}")
     print(f"messages delivered per wall second  : {rate:12,.0f}  ({count:,} delivered)")
     print(f"ratio delivered / bare              : {rate / raw:12.3f}  (target >= 0.33)")
