@@ -1,0 +1,33 @@
+"""A stage of a mission as a robot's whole protocol.
+
+Stages (loop formation, reshaping, ...) are objects with ``start``, ``tick``, ``message``
+and ``timer`` methods, so a mission can run them one after another in one robot. This
+wrapper runs a single stage as a :class:`~protocols.base.Protocol` on its own.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from protocols.base import Protocol
+from swarm_des.robot import RobotContext
+
+__all__ = ["StageProtocol"]
+
+
+class StageProtocol(Protocol):
+    """Runs ``self.stage`` (set by the subclass) as the robot's protocol."""
+
+    stage: Any
+
+    def on_start(self, ctx: RobotContext) -> None:
+        self.stage.start(ctx)
+
+    def on_tick(self, ctx: RobotContext) -> None:
+        self.stage.tick(ctx)
+
+    def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+        self.stage.message(ctx, sender, msg)
+
+    def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
+        self.stage.timer(ctx, name, data)
