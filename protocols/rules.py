@@ -66,11 +66,10 @@ def entropy(p: np.ndarray) -> float:
 
 def l1_spread(rows: list[np.ndarray]) -> float:
     """Largest pairwise L1 distance among ``rows`` (0 for a single row)."""
-    best = 0.0
-    for a in range(len(rows)):
-        for b in range(a + 1, len(rows)):
-            best = max(best, float(np.abs(rows[a] - rows[b]).sum()))
-    return best
+    if len(rows) < 2:
+        return 0.0
+    m = np.asarray(rows, dtype=float)
+    return float(np.abs(m[:, None, :] - m[None, :, :]).sum(axis=-1).max())
 
 
 def sharpening_multipliers(

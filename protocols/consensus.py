@@ -1,0 +1,375 @@
+"""Probabilistic collective decision making, free-running and asynchronous (spec 2.9, Mode B).
+
+Every robot holds a preference distribution over ``d`` options and talks only to the
+robots it senses. The numerical rule is that of the reference (:mod:`protocols.rules`);
+what changes is *when* it is applied, so that stale information cannot do harm:
+
+* state messages are versioned; a robot updates only when some neighbour's entry is newer
+  than at its last update (rule i), and sharpens only when **every** neighbour entry is
+  newer than at its last sharpening and younger than ``fresh`` seconds (rule ii);
+* each message echoes the versions the sender holds of its neighbours, so a robot knows
+  its neighbours have seen its current argmax (*locally settled*, rule iii);
+* group sizes come from a leader tree built by messages (:mod:`protocols.groupsize`), with
+  a deterministic tie-break so equal groups cannot stalemate;
+* termination (rule iv): robot 0, once settled and believing its group spans all N robots,
+  starts an echo wave (:mod:`protocols.echo_wave`). A robot votes yes iff its argmax equals
+  the wave's decision and then *freezes* until the outcome. If every robot voted yes,
+  every robot held that decision when the root decided and will hold it for ever, so the
+  root floods COMMIT; otherwise it floods an abort (in the state messages) and retries.
+  Hence no robot commits while another robot's argmax differs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from protocols import rules
+from protocols.base import Protocol
+from protocols.echo_wave import EchoWave
+from protocols.groupsize import GroupReport, GroupTree
+from protocols.reliable import ReliableLinks
+from swarm_des.robot import RobotContext
+
+__all__ = ["Commit", "ConsensusParams", "ConsensusRobot", "State"]
+
+
+@dataclass(frozen=True)
+class ConsensusParams:
+    """Parameters of the asynchronous consensus (all robots share them).
+
+    Attributes
+    ----------
+    decisions : int
+        Number of options d >= 2.
+    tie_break : bool
+        Add the deterministic group-weight bonus that breaks equal-size symmetry.
+    host_weight : {"group", "one"}
+        Weight of the robot itself in the disagreeing branch.
+    fresh : float
+        Neighbour entries older than this (seconds) do not allow sharpening.
+    heartbeat : int
+        Re-send the state every this many ticks even if unchanged (survives loss).
+    rto : float
+        Retransmission time-out of the wave's reliable links.
+    wave_backoff : float
+        Wait this long after a failed wave before the next one.
+    wave_fallback : float
+        Start a wave after this long settled even if the size estimate is below N.
+    root : int
+        The robot that starts termination waves.
+    eager_groups : bool
+        Re-send at once when the group report changes (faster sizes, more messages).
+    eager_update : bool
+        Update (and re-send) as soon as *every* neighbour has sent something new, instead of
+        waiting for the next tick; ticks still update on partial news (liveness under loss).
+    """
+
+    decisions: int = 2
+    tie_break: bool = True
+    host_weight: str = "group"
+    fresh: float = 0.5
+    heartbeat: int = 8
+    rto: float = 0.06
+    wave_backoff: float = 0.3
+    wave_fallback: float = 3.0
+    root: int = 0
+    eager_groups: bool = False
+    eager_update: bool = True
+
+    def __post_init__(self) -> None:
+        if self.decisions < 2:
+            raise ValueError(f"decisions: must be >= 2, got {self.decisions}")
+        if self.host_weight not in ("group", "one"):
+            raise ValueError(f"host_weight: must be 'group' or 'one', got {self.host_weight!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class State:
+    """A robot's state message: distribution, echoes, group report, known aborted wave."""
+
+    seq: int
+    version: int
+    p: tuple[float, ...]
+    echo: tuple[tuple[int, int], ...]
+    group: GroupReport
+    aborted: int
+
+
+@dataclass(frozen=True, slots=True)
+class Commit:
+    """Wave ``k`` succeeded: every robot commits ``decision``."""
+
+    k: int
+    decision: int
+
+
+class ConsensusRobot(Protocol):
+    """One robot of the free-running consensus.
+
+    Parameters
+    ----------
+    params : ConsensusParams
+    initial : array_like, optional
+        The robot's initial distribution (default: drawn from its own stream).
+    stubborn : tuple of (int, int), optional
+        ``(option, k)``: after its k-th update the robot sets ``p[option] = 1``, renormalises,
+        and never updates again (spec 2.7: the reference does it after 5 iterations).
+
+    Attributes
+    ----------
+    p : numpy.ndarray
+        Current distribution.
+    decision : int
+        Current argmax.
+    committed : int
+        The committed decision, ``-1`` until the robot commits.
+    commit_time : float
+    """
+
+    def __init__(
+        self,
+        params: ConsensusParams,
+        initial: Any = None,
+        stubborn: tuple[int, int] | None = None,
+    ) -> None:
+        self.params = params
+        self.p = None if initial is None else np.array(initial, dtype=float)
+        self.stubborn = stubborn
+        self.frozen_by_stubborn = False
+        self.version = 0
+        self.decision = -1
+        self.epoch = 0
+        self.dec_since = 0  # version at which the current argmax appeared
+        self.committed = -1
+        self.commit_time = math.nan
+        self.updates = 0
+        self.sharpenings = 0
+        self.neighbours: tuple[int, ...] = ()
+        self._seq = 0
+        self._nb_seq: dict[int, int] = {}
+        self._nb_p: dict[int, tuple[float, ...]] = {}
+        self._nb_v: dict[int, int] = {}
+        self._nb_rx: dict[int, float] = {}
+        self._nb_echo: dict[int, int] = {}
+        self._nb_group: dict[int, GroupReport] = {}
+        self._used: dict[int, int] = {}
+        self._news = 0  # neighbours whose entry is newer than at our last update
+        self._used_sharp: dict[int, int] = {}
+        self._dirty = True
+        self._ticks_quiet = 0
+        self._frozen_wave = -1
+        self._aborted = -1
+        self._next_wave = 0.0
+        self._settled_since = math.inf
+        self._heard_commit: set[int] = set()
+        self.tree: GroupTree | None = None
+        self.links = ReliableLinks(params.rto)
+        self.wave = EchoWave(self.links, self._vote, self._decide)
+
+    # -- life cycle ---------------------------------------------------------------------
+    def on_start(self, ctx: RobotContext) -> None:
+        rc = ctx.config.comm_range
+        self.neighbours = tuple(n.id for n in ctx.sense() if n.dist <= rc)
+        self.wave.neighbours = self.neighbours
+        d = self.params.decisions
+        if self.p is None:
+            self.p = rules.initial_preferences(ctx.rng, 1, d)[0]
+        self.decision = rules.dominant(self.p)
+        self.tree = GroupTree(ctx.id, ctx.config.robots)
+        self.tree.update(self.decision, self.epoch, self._nb_group)
+        ctx.set_state(f"d{self.decision}")
+        self._broadcast(ctx)
+
+    def on_tick(self, ctx: RobotContext) -> None:
+        self.links.retransmit(ctx)
+        if self.committed >= 0:
+            self._spread_commit(ctx)
+            return
+        self._update(ctx)
+        self._maybe_start_wave(ctx)
+        self._ticks_quiet += 1
+        if self._dirty or self._ticks_quiet >= self.params.heartbeat:
+            self._broadcast(ctx)
+
+    # -- messages -----------------------------------------------------------------------
+    def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+        if isinstance(msg, State):
+            self._on_state(ctx, sender, msg)
+        elif isinstance(msg, Commit):
+            self._heard_commit.add(sender)
+            if self.committed < 0:
+                self._commit(ctx, msg.k, msg.decision)
+        else:
+            payload = self.links.receive(ctx, sender, msg)
+            if payload is not None:
+                self.wave.handle(ctx, sender, payload)
+
+    def _on_state(self, ctx: RobotContext, j: int, msg: State) -> None:
+        if msg.seq <= self._nb_seq.get(j, -1) or self.committed >= 0:
+            return  # an old or duplicated copy: nothing new in it
+        self._nb_seq[j] = msg.seq
+        if msg.version > self._nb_v.get(j, -1):
+            if self._nb_v.get(j, -1) <= self._used.get(j, -1):
+                self._news += 1  # j is newly ahead of what our last update used
+            self._nb_v[j] = msg.version
+            self._nb_p[j] = msg.p  # converted when used: most copies are superseded first
+            self._nb_rx[j] = ctx.now
+        for who, v in msg.echo:
+            if who == ctx.id:
+                self._nb_echo[j] = max(v, self._nb_echo.get(j, -1))
+        regrouped = self._nb_group.get(j) != msg.group
+        self._nb_group[j] = msg.group
+        fresh_round = self.params.eager_update and self._news == len(self.neighbours)
+        if msg.aborted > self._aborted:
+            self._aborted = msg.aborted
+            self._dirty = True
+            if self._frozen_wave <= self._aborted:
+                self._frozen_wave = -1
+        assert self.tree is not None
+        if regrouped:
+            self._regroup(ctx, j, msg.group)
+        if fresh_round:
+            version = self.version
+            self._update(ctx)  # a full round of news: no reason to wait for the tick
+            if self.version != version:
+                self._broadcast(ctx)
+
+    def _regroup(self, ctx: RobotContext, j: int, rep: GroupReport) -> None:
+        assert self.tree is not None
+        self.tree.learn(j, rep)
+        before = self.tree.report
+        if self.tree.update(self.decision, self.epoch, self._nb_group) != before:
+            if self.params.eager_groups:
+                self._broadcast(ctx)  # sizes travel at message speed, not tick speed
+            else:
+                self._dirty = True
+
+    def _broadcast(self, ctx: RobotContext) -> None:
+        assert self.tree is not None and self.p is not None
+        self._seq += 1
+        echo = tuple((j, self._nb_v[j]) for j in self.neighbours if j in self._nb_v)
+        ctx.broadcast(
+            State(
+                self._seq,
+                self.version,
+                tuple(self.p.tolist()),
+                echo,
+                self.tree.report,
+                self._aborted,
+            )
+        )
+        self._dirty = False
+        self._ticks_quiet = 0
+
+    # -- the consensus rule -------------------------------------------------------------
+    @property
+    def frozen(self) -> bool:
+        """Whether the robot must not change its distribution now."""
+        return self._frozen_wave >= 0 or self.frozen_by_stubborn or self.committed >= 0
+
+    def _update(self, ctx: RobotContext) -> None:
+        nbs = self.neighbours
+        if self.stubborn is not None and self.updates >= self.stubborn[1] and not self.frozen:
+            self._set_p(ctx, rules.force_option(self.p, self.stubborn[0]))
+            self.frozen_by_stubborn = True  # from now on it never updates (spec 2.7)
+        if self.frozen or len(self._nb_p) < len(nbs):
+            return  # wait until every neighbour has been heard from at least once
+        if self._news == 0:
+            return  # rule (i): nothing new
+        prm, now = self.params, ctx.now
+        rows = list(np.array([self._nb_p[j] for j in nbs], dtype=float))
+        agree = all(self._nb_group[j].decision == self.decision for j in nbs)
+        fresh = all(
+            self._nb_v[j] > self._used_sharp.get(j, -1) and now - self._nb_rx[j] <= prm.fresh
+            for j in nbs
+        )
+        weights = [self._weight(self._nb_group[j]) for j in nbs]
+        own = self._weight(self.tree.report) if prm.host_weight == "group" else 1.0
+        new, sharpened = rules.consensus_update(
+            self.p, rows, agree, own, weights, sharpen_allowed=fresh
+        )
+        self._used = {j: self._nb_v[j] for j in nbs}
+        self._news = 0
+        if sharpened:
+            self._used_sharp = dict(self._used)
+            self.sharpenings += 1
+        self.updates += 1
+        self._set_p(ctx, new)
+
+    def _weight(self, rep: GroupReport) -> float:
+        if self.params.tie_break:
+            return rules.tie_break_weight(float(rep.size), rep.decision, self.params.decisions)
+        return float(rep.size)
+
+    def _set_p(self, ctx: RobotContext, new: np.ndarray) -> None:
+        self.p = new
+        self.version += 1
+        dec = rules.dominant(new)
+        if dec != self.decision:
+            self.decision, self.dec_since = dec, self.version
+            self.epoch += 1
+            ctx.set_state(f"d{dec}")
+        assert self.tree is not None
+        self.tree.update(self.decision, self.epoch, self._nb_group)
+        self._dirty = True
+
+    @property
+    def settled(self) -> bool:
+        """Rule (iii): every neighbour reports our argmax and has seen it."""
+        return all(
+            j in self._nb_group
+            and self._nb_group[j].decision == self.decision
+            and self._nb_echo.get(j, -1) >= self.dec_since
+            for j in self.neighbours
+        )
+
+    # -- termination --------------------------------------------------------------------
+    def _maybe_start_wave(self, ctx: RobotContext) -> None:
+        if ctx.id != self.params.root or self.wave.active:
+            return
+        if self._frozen_wave >= 0 or self.committed >= 0:
+            return
+        if not self.settled:
+            self._settled_since = math.inf
+            return
+        self._settled_since = min(self._settled_since, ctx.now)
+        assert self.tree is not None
+        whole = self.tree.report.size >= ctx.config.robots
+        waited = ctx.now - self._settled_since >= self.params.wave_fallback
+        if ctx.now >= self._next_wave and (whole or waited):
+            self.wave.start(ctx, max(self.wave.k, self._aborted) + 1, self.decision)
+
+    def _vote(self, ctx: RobotContext, k: int, decision: Any) -> bool:
+        ok = self.committed < 0 and self.decision == decision
+        if ok:
+            self._frozen_wave = k  # hold the argmax until this wave's outcome is known
+        return ok
+
+    def _decide(self, ctx: RobotContext, k: int, decision: Any, ok: bool) -> None:
+        ctx.record("wave", k=k, decision=int(decision), ok=ok)
+        if ok:
+            self._commit(ctx, k, int(decision))
+            return
+        self._aborted = max(self._aborted, k)
+        self._frozen_wave = -1
+        self._next_wave = ctx.now + self.params.wave_backoff
+        self._settled_since = math.inf
+        self._broadcast(ctx)
+
+    def _commit(self, ctx: RobotContext, k: int, decision: int) -> None:
+        self.committed = decision
+        self.commit_time = ctx.now
+        ctx.record("commit", k=k, decision=decision, own=self.decision)
+        ctx.set_state(f"committed{decision}")
+        ctx.broadcast(Commit(k, decision))
+
+    def _spread_commit(self, ctx: RobotContext) -> None:
+        if all(j in self._heard_commit for j in self.neighbours):
+            if self.links.idle:
+                ctx.pause_ticks()  # everyone around knows: let the run go quiescent
+            return
+        ctx.broadcast(Commit(self.wave.k, self.committed))

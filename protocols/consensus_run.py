@@ -1,0 +1,154 @@
+"""Run the consensus protocols on a fixed network and measure them (observer side).
+
+The observer reads every robot's state to measure (groups, entropy, agreement, commits);
+it never feeds anything back to the robots.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from protocols import rules
+from protocols.consensus import ConsensusParams, ConsensusRobot
+from protocols.lockstep import group_sizes
+from swarm_des.config import RadioConfig, SwarmConfig
+from swarm_des.networks import Placement
+from swarm_des.simulation import Simulation
+from swarm_des.trace import Observer, TraceEvent
+
+__all__ = ["AgreementWatch", "ConsensusMetrics", "consensus_config", "run_consensus_sim"]
+
+
+def consensus_config(placement: Placement, **overrides: Any) -> SwarmConfig:
+    """Config of a fixed-network run: all robots awake at t=0 and not moving."""
+    fields: dict[str, Any] = {"dormant": (0.0, 0.0), "radio": RadioConfig()}
+    fields.update(overrides)
+    return placement.swarm_config(**fields)
+
+
+class AgreementWatch(Observer):
+    """Exact time of first global agreement, from the robots' state-change events."""
+
+    def __init__(self, robots: int) -> None:
+        self.decision: dict[int, int] = {}
+        self.count: dict[int, int] = {}
+        self.robots = robots
+        self.first = math.nan
+
+    def on_event(self, sim: Simulation, event: TraceEvent) -> None:
+        if event.kind != "state" or not math.isnan(self.first):
+            return
+        label = str(event.get("state"))
+        if not label.startswith("d"):
+            return
+        new = int(label[1:])
+        old = self.decision.get(event.robot)
+        if old is not None:
+            self.count[old] -= 1
+        self.decision[event.robot] = new
+        self.count[new] = self.count.get(new, 0) + 1
+        if self.count[new] == self.robots:
+            self.first = event.time
+
+
+@dataclass
+class ConsensusMetrics:
+    """What the observer measured, sampled every control period."""
+
+    times: list[float] = field(default_factory=list)
+    groups: list[int] = field(default_factory=list)
+    entropy_sum: list[float] = field(default_factory=list)
+    agreeing: list[float] = field(default_factory=list)
+    first_agreement_time: float = math.nan  # set from AgreementWatch at the end
+    early_commit: bool = False
+
+    def sample(self, sim: Simulation, edges: np.ndarray) -> None:
+        """Measure the swarm now."""
+        robots = sim.protocols
+        dec = np.array([r.decision for r in robots])
+        if (dec < 0).any():
+            return  # not every robot has started yet
+        _, count = group_sizes(edges, dec)
+        self.times.append(sim.now)
+        self.groups.append(count)
+        self.entropy_sum.append(float(sum(rules.entropy(r.p) for r in robots if r.p is not None)))
+        self.agreeing.append(float(np.bincount(dec).max() / len(dec)))
+        committed = {r.committed for r in robots if r.committed >= 0}
+        if committed and (len(committed) > 1 or (dec != next(iter(committed))).any()):
+            self.early_commit = True  # a robot committed while some argmax differs
+
+
+def run_consensus_sim(
+    placement: Placement,
+    params: ConsensusParams,
+    *,
+    seed: int = 0,
+    config: SwarmConfig | None = None,
+    initial: np.ndarray | None = None,
+    stubborn: dict[int, tuple[int, int]] | None = None,
+    until: float = 600.0,
+    progress: Callable[[float, float], None] | None = None,
+) -> tuple[dict[str, Any], Simulation, Any, ConsensusMetrics]:
+    """Run the free-running consensus on a placed network.
+
+    Returns
+    -------
+    summary : dict
+        ``robots, decisions, seed, agreement, decision, first_agreement_time, commit_time,
+        periods, messages_sent, wall_s`` and more.
+    sim, result, metrics
+        The simulation, its RunResult and the observer's measurements.
+    """
+    cfg = config if config is not None else consensus_config(placement)
+    stub = stubborn or {}
+
+    def factory(i: int) -> ConsensusRobot:
+        row = None if initial is None else initial[i]
+        return ConsensusRobot(params, row, stub.get(i))
+
+    watch = AgreementWatch(cfg.robots)
+    sim = Simulation(cfg, factory, seed=seed, positions=placement.positions, observers=(watch,))
+    edges = np.array(sorted(placement.graph.edges), dtype=np.int64).reshape(-1, 2)
+    metrics = ConsensusMetrics()
+
+    def observe(s: Simulation) -> bool:
+        metrics.sample(s, edges)
+        return all(r.committed >= 0 for r in s.protocols)
+
+    start = time.perf_counter()
+    result = sim.run(until=until, stop_when=observe, progress=progress)
+    wall = time.perf_counter() - start
+    robots = sim.protocols
+    done = all(r.committed >= 0 for r in robots)
+    decisions = {r.committed for r in robots}
+    commit_time = max(r.commit_time for r in robots) if done else math.nan
+    metrics.first_agreement_time = watch.first
+    summary = {
+        "robots": len(robots),
+        "decisions": params.decisions,
+        "seed": seed,
+        "mode": "async",
+        "agreement": bool(done and len(decisions) == 1),
+        "decision": int(next(iter(decisions))) if done and len(decisions) == 1 else None,
+        "first_agreement_time": _num(metrics.first_agreement_time),
+        "commit_time": _num(commit_time),
+        "periods": _num(commit_time / cfg.control_period),
+        "early_commit": metrics.early_commit,
+        "messages_sent": result.metrics["messages_sent"],
+        "messages_by_kind": result.metrics["messages"],
+        "updates": sum(r.updates for r in robots),
+        "sim_time": result.sim_time,
+        "stop_reason": result.stop_reason,
+        "wall_s": round(wall, 6),
+    }
+    return summary, sim, result, metrics
+
+
+def _num(x: float) -> float | None:
+    return None if math.isnan(x) else float(x)

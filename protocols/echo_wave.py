@@ -1,0 +1,133 @@
+"""A repeatable echo wave (propagation of information with feedback) over reliable links.
+
+A root starts wave ``k`` with a payload; every robot takes the first sender as its parent,
+*votes* on the payload (the protocol decides, and may freeze its state while it votes yes),
+forwards the probe to its other neighbours, and echoes the conjunction of its subtree's
+votes to its parent. When the root has every echo it knows whether *every* robot voted
+yes. Because each yes-voter holds its vote until it hears the wave's outcome, a yes from
+everyone means everyone held the same thing at the instant the root decided: the basis of
+termination (consensus) and finality (role assignment) detection.
+
+The links (:class:`protocols.reliable.ReliableLinks`) deliver each probe and echo exactly
+once to a live neighbour, so the wave survives loss, duplication and reordering.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from protocols.reliable import ReliableLinks
+from swarm_des.robot import RobotContext
+
+__all__ = ["EchoWave", "Probe", "WaveEcho"]
+
+
+@dataclass(frozen=True, slots=True)
+class Probe:
+    """Wave ``k`` asks the receiver to vote on ``payload``."""
+
+    k: int
+    payload: Any
+
+
+@dataclass(frozen=True, slots=True)
+class WaveEcho:
+    """Answer to a probe of wave ``k``: ``ok`` for the whole subtree, or not a child."""
+
+    k: int
+    ok: bool
+    child: bool
+
+
+class EchoWave:
+    """One robot's part in the waves.
+
+    Parameters
+    ----------
+    links : ReliableLinks
+        The robot's reliable links.
+    vote : callable
+        ``vote(ctx, k, payload) -> bool``, called once per wave on the first probe.
+    decide : callable
+        ``decide(ctx, k, payload, ok)``, called at the root when wave ``k`` completes.
+    """
+
+    __slots__ = (
+        "links",
+        "vote",
+        "decide",
+        "neighbours",
+        "k",
+        "payload",
+        "parent",
+        "pending",
+        "ok",
+        "echoed",
+        "is_root",
+    )
+
+    def __init__(
+        self,
+        links: ReliableLinks,
+        vote: Callable[[RobotContext, int, Any], bool],
+        decide: Callable[[RobotContext, int, Any, bool], None],
+    ) -> None:
+        self.links = links
+        self.vote = vote
+        self.decide = decide
+        self.neighbours: tuple[int, ...] = ()
+        self.k = -1
+        self.payload: Any = None
+        self.parent = -1
+        self.pending: set[int] = set()
+        self.ok = True
+        self.echoed = False
+        self.is_root = False
+
+    @property
+    def active(self) -> bool:
+        """Whether this robot is inside an unfinished wave."""
+        return self.k >= 0 and not self.echoed
+
+    def start(self, ctx: RobotContext, k: int, payload: Any) -> None:
+        """Start wave ``k`` as root (k must exceed every earlier wave)."""
+        self.is_root = True
+        self._join(ctx, k, payload, parent=-1)
+
+    def _join(self, ctx: RobotContext, k: int, payload: Any, parent: int) -> None:
+        self.k, self.payload, self.parent = k, payload, parent
+        self.pending = {j for j in self.neighbours if j != parent}
+        self.echoed = False
+        self.ok = bool(self.vote(ctx, k, payload))
+        for j in sorted(self.pending):
+            self.links.send(ctx, j, Probe(k, payload))
+        self._maybe_finish(ctx)
+
+    def handle(self, ctx: RobotContext, sender: int, msg: Any) -> bool:
+        """Process a wave message (already unwrapped by the links); False if not ours."""
+        if isinstance(msg, Probe):
+            if msg.k > self.k:
+                self.is_root = False
+                self._join(ctx, msg.k, msg.payload, parent=sender)
+            else:
+                # already in this wave (or a newer one): the sender is not our child
+                self.links.send(ctx, sender, WaveEcho(msg.k, True, False))
+            return True
+        if isinstance(msg, WaveEcho):
+            if msg.k == self.k and sender in self.pending:
+                self.pending.discard(sender)
+                self.ok = self.ok and msg.ok
+                self._maybe_finish(ctx)
+            return True
+        return False
+
+    def _maybe_finish(self, ctx: RobotContext) -> None:
+        if self.pending or self.echoed:
+            return
+        self.echoed = True
+        if self.is_root:
+            self.decide(ctx, self.k, self.payload, self.ok)
+        else:
+            self.links.send(ctx, self.parent, WaveEcho(self.k, self.ok, True))

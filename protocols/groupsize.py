@@ -1,0 +1,115 @@
+"""Group-size estimates by messages: a leader tree inside every same-decision group.
+
+The reference weights averaging by the size of each robot's same-decision component, a
+global quantity. Here each robot computes an estimate from its neighbours' last reports:
+
+* **Leader** = the smallest id reachable through same-decision neighbours, tagged with that
+  robot's decision *epoch* (it increments whenever the robot changes its decision). A
+  claim ``(leader, epoch)`` older than an epoch the robot has heard of is stale: the leader
+  has left. Stale claims are rejected and the news ``(leader, newer epoch)`` is passed on,
+  so ghost leaders die out at message speed instead of counting to infinity.
+* **Tree**: hops to the leader and a parent one hop closer; ``sub`` = 1 + the children's
+  ``sub`` (convergecast), ``size`` = the root's ``sub`` passed down (broadcast).
+
+Estimates lag the truth by about twice the group depth in message delays and may be off
+while groups change; they are always in ``[1, N]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["GroupReport", "GroupTree"]
+
+_NEWS_KEPT = 6  # retirement notices carried at most (bounded message size)
+
+
+@dataclass(frozen=True, slots=True)
+class GroupReport:
+    """What a robot tells its neighbours about its group (part of its state message)."""
+
+    decision: int
+    epoch: int
+    leader: int
+    leader_epoch: int
+    hops: int
+    parent: int
+    sub: int
+    size: int
+    news: tuple[tuple[int, int], ...] = ()
+
+
+class GroupTree:
+    """One robot's group-size estimator.
+
+    Parameters
+    ----------
+    me : int
+        The robot's id.
+    n_robots : int
+        Number of robots N (a design parameter every robot knows).
+    """
+
+    __slots__ = ("me", "n", "known_epoch", "news", "report")
+
+    def __init__(self, me: int, n_robots: int) -> None:
+        self.me = me
+        self.n = n_robots
+        self.known_epoch: dict[int, int] = {}
+        self.news: list[tuple[int, int]] = []
+        self.report = GroupReport(-1, 0, me, 0, 0, -1, 1, 1)
+
+    def learn(self, sender: int, rep: GroupReport) -> None:
+        """Merge the epochs a neighbour's report reveals."""
+        self._know(sender, rep.epoch)
+        self._know(rep.leader, rep.leader_epoch)
+        for who, epoch in rep.news:
+            self._know(who, epoch)
+
+    def _know(self, who: int, epoch: int) -> None:
+        if epoch > self.known_epoch.get(who, -1):
+            self.known_epoch[who] = epoch
+
+    def _stale(self, leader: int, epoch: int) -> bool:
+        newer = self.known_epoch.get(leader, -1)
+        if epoch < newer:  # a ghost: the leader has changed its decision since
+            if all(w != leader or e < newer for w, e in self.news):
+                self.news = [(w, e) for w, e in self.news if w != leader][-(_NEWS_KEPT - 1) :]
+                self.news.append((leader, newer))
+            return True
+        return False
+
+    def update(self, decision: int, epoch: int, reports: dict[int, GroupReport]) -> GroupReport:
+        """Recompute this robot's report from the neighbours' latest ``reports``.
+
+        Parameters
+        ----------
+        decision, epoch : int
+            The robot's current decision and decision epoch.
+        reports : dict
+            Latest report of each neighbour that has reported.
+        """
+        me = self.me
+        self._know(me, epoch)
+        best = (me, epoch, 0, -1)  # (leader, leader_epoch, hops, parent)
+        n = self.n
+        same = [(j, r) for j, r in sorted(reports.items()) if r.decision == decision]
+        for j, r in same:
+            if r.hops + 1 >= n or r.leader == me or self._stale(r.leader, r.leader_epoch):
+                continue
+            if (r.leader, r.hops + 1, j) < (best[0], best[2], best[3]):
+                best = (r.leader, r.leader_epoch, r.hops + 1, j)
+        leader, lepoch, hops, parent = best
+        sub = 1
+        for _, r in same:
+            if r.parent == me and r.leader == leader and r.leader_epoch == lepoch:
+                sub += r.sub
+        sub = min(sub, self.n)
+        if parent < 0:
+            size = sub
+        else:
+            size = max(sub, min(reports[parent].size, self.n))
+        self.report = GroupReport(
+            decision, epoch, leader, lepoch, hops, parent, sub, size, tuple(self.news)
+        )
+        return self.report

@@ -1,0 +1,144 @@
+"""Full-simulation and unit tests of the free-running consensus (Mode B)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from protocols import rules
+from protocols.consensus import ConsensusParams, ConsensusRobot, State
+from protocols.consensus_run import consensus_config, run_consensus_sim
+from protocols.groupsize import GroupReport
+from swarm_des.config import RadioConfig
+from swarm_des.networks import (
+    generate_network,
+    load_network,
+    place_graph,
+    place_network,
+    random_geometric_network,
+)
+from swarm_des.testing import FakeContext, latency_specs
+from swarm_des.world import Neighbour
+
+CAP = 200.0  # simulated seconds: the stated termination cap of the properties
+
+
+def _check(summary: dict, robots: int) -> None:
+    assert summary["agreement"], summary
+    assert not summary["early_commit"], summary
+    assert summary["commit_time"] is not None and summary["commit_time"] < CAP
+    assert summary["first_agreement_time"] <= summary["commit_time"]
+    assert summary["robots"] == robots
+
+
+@pytest.mark.parametrize("d", [2, 10, 30])
+def test_consensus_on_30_1(d):
+    pl = place_network(load_network("30-1"))
+    summary, sim, _, metrics = run_consensus_sim(pl, ConsensusParams(decisions=d), seed=3)
+    _check(summary, 30)
+    decision = summary["decision"]
+    assert all(r.committed == decision == r.decision for r in sim.protocols)
+    assert metrics.groups[-1] == 1 and metrics.agreeing[-1] == 1.0
+    assert len(metrics.times) == len(metrics.entropy_sum) > 5
+
+
+def test_same_seed_same_trace_and_different_seeds_differ():
+    pl = place_network(load_network("30-1"))
+    runs = [run_consensus_sim(pl, ConsensusParams(decisions=5), seed=s)[2] for s in (1, 1, 2)]
+    assert runs[0].digest() == runs[1].digest()
+    assert runs[0].digest() != runs[2].digest()
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    size=st.integers(2, 150),
+    geometric=st.booleans(),
+    seed=st.integers(0, 2**16),
+    d=st.integers(2, 12),
+    latency=latency_specs(),
+    loss=st.floats(0.0, 0.3),
+    duplication=st.floats(0.0, 0.2),
+)
+def test_property_every_robot_commits_the_same_decision(
+    size, geometric, seed, d, latency, loss, duplication
+):
+    if geometric:
+        pl = place_graph(random_geometric_network(min(size, 60), seed))
+    else:
+        pl = place_network(generate_network(size, seed))
+    radio = RadioConfig(latency=latency, loss=loss, duplication=duplication)
+    cfg = consensus_config(pl, radio=radio)
+    summary, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=d), seed=seed, config=cfg, until=CAP
+    )
+    _check(summary, len(pl.positions))
+
+
+def test_survives_heavy_loss_and_duplication():
+    pl = place_network(load_network("50-1"))
+    radio = RadioConfig(latency="exp:0.02", loss=0.3, duplication=0.2)
+    summary, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=4), seed=5, config=consensus_config(pl, radio=radio)
+    )
+    _check(summary, 50)
+
+
+def test_committed_stubborn_minority_reverses_the_decision():
+    # the spec's experiment 2.7 on 100-3: forced top-right nodes, then 20 stubborn nodes that
+    # commit to option 1 after their 5th update. Asynchronously it reverses the decision in
+    # about half the seeds (3 of seeds 0-5); in the others the swarm stalls 78:22 and never
+    # commits (stubborn robots never yield), so no robot ever commits to another option.
+    pl = place_network(load_network("100-3"))
+    forced = dict.fromkeys((22, 34, 36, 50, 57, 61, 72, 87, 91, 92), 0)
+    stubborn_ids = (8, 9, 20, 22, 24, 27, 34, 36, 44, 45, 50, 52, 57, 61, 67, 72, 77, 87, 91, 92)
+    outcomes = []
+    for seed in (0, 1, 2):
+        initial = rules.initial_preferences(np.random.default_rng(seed), 100, 30, forced)
+        stub = dict.fromkeys(stubborn_ids, (1, 5))
+        summary, *_ = run_consensus_sim(
+            pl, ConsensusParams(decisions=30), seed=seed, initial=initial, stubborn=stub, until=4.0
+        )
+        assert not summary["early_commit"]
+        outcomes.append(summary["decision"])
+    assert outcomes == [None, 1, 1]
+
+
+def _fake(nbs: tuple[int, ...]) -> tuple[ConsensusRobot, FakeContext]:
+    ctx = FakeContext(id=0, neighbours=tuple(Neighbour(j, 0.5, 0.0, 0.5) for j in nbs))
+    robot = ConsensusRobot(ConsensusParams(decisions=2), initial=[0.6, 0.4])
+    robot.on_start(ctx)
+    return robot, ctx
+
+
+def _state(seq: int, version: int, p: tuple[float, float], decision: int) -> State:
+    rep = GroupReport(decision, 0, 1, 0, 0, -1, 1, 1)
+    return State(seq, version, p, ((0, 0),), rep, -1)
+
+
+def test_update_only_on_new_information_and_sharpen_only_on_fresh():
+    robot, ctx = _fake((1,))
+    robot.on_message(ctx, 1, _state(1, 0, (0.62, 0.38), 0))
+    assert robot.updates == 1 and robot.sharpenings == 1  # eager: the full round arrived
+    before = robot.p.copy()
+    robot.on_tick(ctx)
+    assert robot.updates == 1 and (robot.p == before).all()  # rule (i): nothing new
+    robot.on_message(ctx, 1, _state(1, 0, (0.62, 0.38), 0))  # a duplicate copy
+    assert robot.updates == 1
+    robot.on_message(ctx, 1, _state(2, 1, (0.80, 0.20), 0))
+    assert robot.updates == 2 and robot.sharpenings == 2
+    ctx.now = 10.0  # the next entry arrives, but the old one is now too old to sharpen on
+    robot.params = ConsensusParams(decisions=2, fresh=0.5)
+    robot._nb_rx[1] = 0.0  # noqa: SLF001 - pretend the entry is stale
+    robot._news = 1  # noqa: SLF001
+    robot._update(ctx)  # noqa: SLF001
+    assert robot.updates == 3 and robot.sharpenings == 2
+
+
+def test_disagreeing_branch_weights_by_group_size():
+    robot, ctx = _fake((1,))
+    msg = State(1, 0, (0.1, 0.9), ((0, 0),), GroupReport(1, 0, 1, 0, 0, -1, 9, 9), -1)
+    robot.on_message(ctx, 1, msg)
+    assert robot.decision == 1  # pulled to the bigger group's decision
+    assert not robot.settled

@@ -1,0 +1,98 @@
+"""Full-simulation tests of the asynchronous role assignment."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from protocols.consensus_run import consensus_config
+from protocols.roles import RolesParams
+from protocols.roles_run import run_roles_sim
+from swarm_des.config import RadioConfig
+from swarm_des.networks import (
+    generate_network,
+    load_network,
+    place_graph,
+    place_network,
+    random_geometric_network,
+)
+from swarm_des.testing import latency_specs
+
+CAP = 200.0
+
+
+def _ok(summary: dict) -> None:
+    assert summary["bijection"], summary
+    assert summary["views_consistent"], summary
+    assert summary["finished"] and summary["final_time"] < CAP, summary
+
+
+@pytest.fixture(scope="module")
+def pl30():
+    return place_network(load_network("30-1"))
+
+
+@pytest.mark.parametrize("relay", ["gradient", "flood"])
+def test_bijection_on_30_1(pl30, relay):
+    summary, sim, result = run_roles_sim(pl30, RolesParams(relay=relay), seed=1)
+    _ok(summary)
+    roles = sorted(int(r.role[r.me]) for r in sim.protocols)
+    assert roles == list(range(30))
+    # every robot learned finality, and only after the assignment was settled
+    finals = [e for e in result.trace if e.kind == "final"]
+    assert len(finals) == 30
+    assert summary["periods"] >= 9  # at least the diameter of 30-1 in hops
+
+
+def test_default_design_survives_20_percent_loss():
+    pl = place_network(load_network("100-1"))
+    cfg = consensus_config(pl, radio=RadioConfig(loss=0.2))
+    summary, *_ = run_roles_sim(pl, RolesParams(), seed=2, config=cfg)
+    _ok(summary)
+
+
+def test_reference_relay_fails_under_1_percent_loss(pl30):
+    cfg = consensus_config(pl30, radio=RadioConfig(loss=0.01))
+    failures = 0
+    for seed in range(5):
+        summary, *_ = run_roles_sim(pl30, RolesParams(reference=True), seed=seed, config=cfg)
+        failures += not (summary["finished"] and summary["views_consistent"])
+    assert failures >= 3
+    # ... while with no loss the same relay works
+    summary, *_ = run_roles_sim(pl30, RolesParams(reference=True), seed=0)
+    assert summary["bijection"] and summary["views_consistent"] and summary["finished"]
+
+
+def test_equal_preferences_tie_break_yields_exactly_one(pl30):
+    pref = np.ones((30, 30))  # every robot wants role 0 equally: (value, id) decides
+    summary, sim, _ = run_roles_sim(pl30, RolesParams(), seed=0, preferences=pref)
+    _ok(summary)
+
+
+def test_same_seed_same_trace(pl30):
+    a = run_roles_sim(pl30, RolesParams(), seed=4)[2]
+    b = run_roles_sim(pl30, RolesParams(), seed=4)[2]
+    assert a.digest() == b.digest()
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    size=st.integers(2, 150),
+    geometric=st.booleans(),
+    seed=st.integers(0, 2**16),
+    latency=latency_specs(),
+    loss=st.floats(0.0, 0.3),
+    duplication=st.floats(0.0, 0.2),
+)
+def test_property_roles_end_in_a_bijection(size, geometric, seed, latency, loss, duplication):
+    if geometric:
+        pl = place_graph(random_geometric_network(min(size, 60), seed))
+    else:
+        pl = place_network(generate_network(size, seed))
+    radio = RadioConfig(latency=latency, loss=loss, duplication=duplication)
+    summary, *_ = run_roles_sim(
+        pl, RolesParams(), seed=seed, config=consensus_config(pl, radio=radio), until=CAP
+    )
+    _ok(summary)
