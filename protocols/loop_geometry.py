@@ -151,11 +151,13 @@ def orbit_velocity(kx: float, ky: float, radius: float, speed: float) -> tuple[f
 def seek_remembered(
     x: float, y: float, speed: float, dt: float, arrive: float = 0.05
 ) -> tuple[float, float, float, float]:
-    """Head for a remembered relative position (x, y) of a neighbour out of sensing range.
+    """Head for a remembered point (x, y), relative, when a neighbour is out of sensing range.
 
-    Returns the velocity and the remembered position after one control period of it (dead
-    reckoning on the robot's own motion), so a robot that has lost a neighbour goes to where
-    it last saw it and stops there instead of driving on for ever.
+    Returns the velocity and the remembered point after one control period of it (dead
+    reckoning on the robot's own motion), so a robot that has lost a neighbour goes to the
+    point and stops there instead of driving on for ever. Callers remember the midpoint
+    between themselves and the neighbour: the neighbour, which has lost them too, heads for
+    the same point.
     """
     d = math.hypot(x, y)
     if d < arrive:

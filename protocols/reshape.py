@@ -174,7 +174,9 @@ class LoopReshaper:
         if rel_l is None or rel_r is None:
             self._lost(ctx, rel_l, rel_r)
             return
-        self._last = (rel_l, rel_r)
+        # remember the midpoints: a lost neighbour (sensing is symmetric) heads for the same
+        # point, so the two meet again
+        self._last = ((0.5 * rel_l[0], 0.5 * rel_l[1]), (0.5 * rel_r[0], 0.5 * rel_r[1]))
         p = self.params
         fb = sma_feedback(*rel_l, *rel_r, self.target, p.spacing, p.k_lin, p.k_bend, p.guard)
         self.angle = fb.angle
@@ -183,7 +185,8 @@ class LoopReshaper:
         ctx.set_velocity(p.gain * fb.fx, p.gain * fb.fy)
 
     def _lost(self, ctx: RobotContext, rel_l: Any, rel_r: Any) -> None:
-        # A neighbour out of sensing range: go to where it was last sensed (dead reckoning)
+        # A neighbour out of sensing range: go to the midpoint last shared with it (dead
+        # reckoning)
         # and count the robot as unconverged, so that no wave can end the stage meanwhile.
         self.error = math.inf
         self.window = math.inf
