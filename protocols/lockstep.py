@@ -4,8 +4,8 @@ These reproduce the reference algorithms (spec consensus_and_roles.md, 2.3 and 3
 global knowledge: exact group sizes, a global stop test and precomputed gradients. They are
 baselines and oracles for the asynchronous protocols, never a robot's behaviour.
 
-``legacy_rng(seed)`` gives the stream of ``np.random.seed(seed)`` followed by legacy draws,
-with which the reference figures of spec section 8 are reproducible run for run.
+``legacy_rng(seed)`` gives the legacy Mersenne-Twister stream (``RandomState(seed)``),
+with whose draws the reference figures of spec section 8 are reproducible run for run.
 
 Examples
 --------
@@ -39,7 +39,7 @@ __all__ = [
 
 
 def legacy_rng(seed: int) -> RandomState:
-    """A private legacy Mersenne-Twister stream (what ``np.random.seed(seed)`` would give)."""
+    """A private legacy Mersenne-Twister stream, as legacy global seeding would give."""
     return RandomState(seed)
 
 
