@@ -1,0 +1,70 @@
+"""``swarm-des network generate|stats|plot``: triangle-grid network tools."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from analysis.topology import topology_stats
+from swarm_des.errors import ConfigError
+from swarm_des.networks import generate_network, load_network, write_network
+from swarm_des.scenario import Command
+
+__all__ = ["NetworkCommand"]
+
+
+class NetworkCommand(Command):
+    """Generate random triangle-grid networks, print their topology, plot them."""
+
+    name = "network"
+    help = "triangle-grid networks: generate, stats, plot"
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        sub = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
+        gen = sub.add_parser("generate", help="grow a random network and write it")
+        gen.add_argument("--size", type=int, required=True, help="number of nodes")
+        gen.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+        gen.add_argument("-o", "--output", type=Path, required=True, help="file to write")
+        stats = sub.add_parser("stats", help="topology record of a network")
+        stats.add_argument("network", help="shipped name (e.g. 30-1) or file")
+        stats.add_argument("--json", action="store_true", help="print JSON")
+        plot = sub.add_parser("plot", help="draw a network to a PNG")
+        plot.add_argument("network", help="shipped name (e.g. 30-1) or file")
+        plot.add_argument("-o", "--output", type=Path, required=True, help="PNG to write")
+        plot.add_argument("--source", type=int, default=0, help="gradient source (default 0)")
+        plot.add_argument("--labels", action="store_true", help="draw node ids")
+
+    def run(self, args: argparse.Namespace) -> int:
+        if args.action == "generate":
+            if args.seed < 0:
+                raise ConfigError(f"--seed: must be >= 0; got {args.seed}")
+            net = generate_network(args.size, seed=args.seed)
+            write_network(net, args.output)
+            print(f"wrote {args.output} ({net.size} nodes, {len(net.edges())} edges)")
+            return 0
+        net = load_network(args.network)
+        graph = net.to_graph()
+        if args.action == "stats":
+            record = topology_stats(graph).to_dict()
+            record = {"network": args.network, **record}
+            if args.json:
+                print(json.dumps(_jsonable(record), sort_keys=True))
+            else:
+                width = max(map(len, record))
+                for key, value in record.items():
+                    print(f"{key:<{width}}  {value}")
+            return 0
+        from analysis.plots import plot_network, save_figure  # matplotlib only when plotting
+
+        if not 0 <= args.source < net.size:
+            raise ConfigError(f"--source: must be a node 0..{net.size - 1}; got {args.source}")
+        ax = plot_network(graph, color_by="gradient", source=args.source, labels=args.labels)
+        save_figure(ax, str(args.output))
+        print(f"wrote {args.output}")
+        return 0
+
+
+def _jsonable(record: dict) -> dict:
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in record.items()}
