@@ -1,0 +1,70 @@
+"""Benchmark: asynchronous consensus (Mode B) beside the lock-step engine, same seeds.
+
+For each network and d, every seed gives both engines the same initial distributions
+(the legacy stream of the spec's section 8, so lock-step medians are the reference's).
+Prints median / max periods to commit (async) beside median / max iterations (lock-step),
+messages and wall seconds.
+
+Usage: python bench/consensus.py [--seeds 10] [--networks 30-1,100-1,500-1] [--d 2,10,30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from protocols import rules
+from protocols.consensus import ConsensusParams
+from protocols.consensus_run import run_consensus_sim
+from protocols.lockstep import legacy_rng, run_consensus
+from swarm_des.networks import load_network, place_network
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--networks", default="30-1,100-1,500-1")
+    ap.add_argument("--d", default="2,10,30")
+    args = ap.parse_args()
+    head = (
+        f"{'net':>6} {'d':>3} | {'async per med':>13} {'max':>6} {'msgs med':>9} "
+        f"{'wall med':>8} {'max':>6} {'agree':>5} | {'lock it med':>11} {'max':>4} "
+        f"{'wall med':>8} | {'ratio':>5}"
+    )
+    print(head)
+    print("-" * len(head))
+    for name in args.networks.split(","):
+        net = load_network(name)
+        placement = place_network(net)
+        graph = net.to_graph()
+        for d in (int(x) for x in args.d.split(",")):
+            row = _row(placement, graph, net.size, d, args.seeds)
+            print(f"{name:>6} {d:>3} | {row}", flush=True)
+
+
+def _row(placement, graph, n: int, d: int, seeds: int) -> str:
+    periods, msgs, walls, agreed, iters, lwalls = [], [], [], 0, [], []
+    for seed in range(seeds):
+        initial = rules.initial_preferences(legacy_rng(seed), n, d)
+        t = time.perf_counter()
+        out = run_consensus(graph, d, preferences=initial)
+        lwalls.append(time.perf_counter() - t)
+        iters.append(out.steps)
+        summary, *_ = run_consensus_sim(
+            placement, ConsensusParams(decisions=d), seed=seed, initial=initial, until=600.0
+        )
+        agreed += bool(summary["agreement"]) and not summary["early_commit"]
+        periods.append(summary["periods"] if summary["periods"] is not None else float("inf"))
+        msgs.append(summary["messages_sent"])
+        walls.append(summary["wall_s"])
+    med = statistics.median
+    return (
+        f"{med(periods):>13.1f} {max(periods):>6.1f} {med(msgs):>9.0f} {med(walls):>8.2f} "
+        f"{max(walls):>6.2f} {agreed:>2}/{seeds:<2} | {med(iters):>11.1f} {max(iters):>4} "
+        f"{med(lwalls):>8.3f} | {med(periods) / max(med(iters), 1):>5.2f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
