@@ -62,6 +62,7 @@ FORMATIONS = ("network", "line", "loop")
 EXPIRED = -1  # Disband.winner of an expired group
 BROKEN = -2  # Disband.winner of a line / loop that lost a link: disbands even a dominant group
 _IN_GROUP = (MEMBER, CHAIN)
+_MAX_SLOTS = 64  # slot indices a disband tombstones for a departing sender
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -98,6 +99,9 @@ class AggregationParams:
         The size estimate must equal N this long before the robot declares the stage over.
     settled_poll : float
         A member at rest polls at this period instead of every control tick.
+    moving_poll : float
+        A member under the spring rule (or keeping a line or loop) polls at this period;
+        orbiting and merging robots use every control tick.
     wall_deviation : bool
         Apply the reference's anti-perpendicular wall deviation to straight movers.
     """
@@ -117,7 +121,8 @@ class AggregationParams:
     lost_after: float = 0.5
     dead_memory: float = 1.0
     grace: float = 3.0
-    settled_poll: float = 0.2
+    settled_poll: float = 0.25
+    moving_poll: float = 0.1
     wall_deviation: bool = True
 
     def __post_init__(self) -> None:
@@ -170,6 +175,7 @@ class AggregationProtocol(Protocol):
         self.polling = False
         self.last_heard = -math.inf
         self.beacons_sent = 0
+        self.partner_k = -1
         self._dispatch = {
             Beacon: self._on_beacon,
             PairReq: self._on_pair_req,
@@ -200,7 +206,7 @@ class AggregationProtocol(Protocol):
         return (self.joined & ~self.left).bit_count()
 
     def deadline(self) -> float:
-        """Group deadline derived from membership (spec 11.3); ``inf`` once dominant."""
+        """Group deadline derived from membership (spec 11.3); ``inf`` while dominant."""
         if self.dominant:
             return math.inf
         return self.t0 + self.p.group_life + self.p.join_bonus * (self.joined.bit_count() - 2)
@@ -211,14 +217,16 @@ class AggregationProtocol(Protocol):
 
     def _adopt(self, g: GroupInfo) -> None:
         self.gid, self.t0 = g.gid, g.t0
-        self.joined, self.left, self.chain, self.dominant = g.joined, g.left, g.chain, g.dominant
+        self.joined, self.left, self.chain = g.joined, g.left, g.chain
+        self.dominant = False
 
     def _merge(self, g: GroupInfo) -> None:
         self.t0 = min(self.t0, g.t0)
         self.joined |= g.joined
         self.left |= g.left
         self.chain |= g.chain
-        self.dominant = self.dominant or g.dominant
+        # Dominance is not merged: each replica judges it from its own live estimate, so a
+        # group that lost members (partial disbands, tombstones) becomes mortal again.
 
     def _is_dead(self, gid: int, now: float) -> bool:
         t = self.dead.get(gid)
@@ -269,8 +277,7 @@ class AggregationProtocol(Protocol):
         now = ctx.now
         n = ctx.config.robots
         size = self.size_estimate
-        if not self.dominant and size * 2 > n:
-            self.dominant = True
+        self.dominant = size * 2 > n
         if not self.dominant and now > self.deadline():
             self._disband(ctx, EXPIRED, 0)
             return
@@ -287,8 +294,7 @@ class AggregationProtocol(Protocol):
         else:
             self.lost_since = None
         self._detect(ctx, size, n)
-        moving = self._member_motion(ctx, loc)
-        self._set_polling(ctx, not moving)
+        self._set_polling(ctx, self._member_motion(ctx, loc))
 
     # ---- beacons -------------------------------------------------------------------------
     def _beacon_msg(self) -> Beacon:
@@ -487,6 +493,7 @@ class AggregationProtocol(Protocol):
         self.chain = 0
         self.dominant = False
         self.groups_founded += 1
+        self.partner_k = partner_k
         ctx.record("group_formed", gid=self.gid, partner=partner)
         ack = PairAck(self.group_info(), partner_k)
         self._become_member(ctx)
@@ -548,7 +555,7 @@ class AggregationProtocol(Protocol):
         self.full_since = None
         ctx.set_state(STATE_LABELS[MEMBER])
         ctx.set_velocity(0.0, 0.0)
-        self._set_polling(ctx, False)
+        self._set_polling(ctx, 0.0)
 
     # ---- leaving and disbanding ----------------------------------------------------------
     def _on_disband(self, ctx: Any, s: int, m: Disband) -> None:
@@ -556,10 +563,14 @@ class AggregationProtocol(Protocol):
         self.dead[m.gid] = now
         self.table.pop(s, None)
         if self.state in _IN_GROUP and m.gid == self.gid:
-            if self.dominant and m.winner != BROKEN:
-                return
+            refuse = self.dominant and m.winner != BROKEN
             if m.winner >= 0 and (self.size_estimate, self.gid) >= (m.size_winner, m.winner):
-                return  # my estimate says we are the larger group: refuse (spec 11.3)
+                refuse = True  # my estimate says we are the larger group (spec 11.3)
+            if refuse:
+                # The sender leaves all the same: stop counting it, or the estimate of
+                # a partly disbanded group would stay inflated for ever.
+                self.left |= self.joined & slots_upto(s, _MAX_SLOTS, ctx.config.robots)
+                return
             ctx.broadcast(m)  # flood once: I am leaving the group now
             self._go_dormant(ctx)
         elif self.state in (PAIRING, JOINING) and self.pending_gid == m.gid:
@@ -589,7 +600,8 @@ class AggregationProtocol(Protocol):
         for j in sorted(self.links):
             ctx.unlink(j)
         self.links.clear()
-        self._set_polling(ctx, False)
+        self.polling = False
+        ctx.cancel_timer("poll")
         self._clear_group()
 
     def _go_dormant(self, ctx: Any, heading: float | None = None) -> None:
@@ -636,19 +648,24 @@ class AggregationProtocol(Protocol):
     def _stage_complete(self, size: int, n: int) -> bool:
         return size == n
 
-    def _set_polling(self, ctx: Any, poll: bool) -> None:
-        """At rest, poll slowly by timer instead of ticking every control period."""
-        if poll and not self.polling:
+    def _set_polling(self, ctx: Any, delay: float) -> None:
+        """Next control step of a member: the next tick (``delay == 0``) or a poll timer.
+
+        Members that orbit or merge need every control period; members under the spring
+        rule are fine at a slower rate and members at rest slower still.  Polling instead of
+        ticking is what keeps a settled swarm cheap.
+        """
+        if self.state not in _IN_GROUP:
+            return
+        if delay <= 0.0:
+            if self.polling:
+                self.polling = False
+                ctx.cancel_timer("poll")
+            ctx.resume_ticks()
+        else:
             self.polling = True
             ctx.pause_ticks()
-            ctx.set_timer("poll", self.p.settled_poll)
-        elif poll:
-            ctx.set_timer("poll", self.p.settled_poll)
-        elif self.polling or self.state in _IN_GROUP:
-            self.polling = False
-            ctx.cancel_timer("poll")
-            if self.state in _IN_GROUP:
-                ctx.resume_ticks()
+            ctx.set_timer("poll", delay)
 
     def _update_links(self, ctx: Any, ids: list[int]) -> None:
         new = set(ids)
@@ -705,28 +722,28 @@ class AggregationProtocol(Protocol):
         v = rules.deviate_from_normal(v, n)
         ctx.set_velocity(float(v[0]), float(v[1]))
 
-    def _member_motion(self, ctx: Any, loc: list) -> bool:
-        """Network rule (spec 3.1 physics); returns whether the robot moves."""
+    def _member_motion(self, ctx: Any, loc: list) -> float:
+        """Network rule (spec 3.1 physics); returns the delay to the next control step."""
         self._update_links(ctx, [nb.id for nb in loc])
         speed = ctx.config.speed
         if not loc:
             ctx.set_velocity(0.0, 0.0)
-            return True  # keep ticking: the lost timer runs on ticks
+            return 0.0  # keep ticking: the lost timer runs on ticks
         if len(loc) == 1 and self.size_estimate > 2:
             nb = loc[0]
             h = rules.orbit_heading(
                 (nb.dx, nb.dy), self.p.spacing, speed * ctx.config.control_period
             )
             ctx.set_velocity(*rules.heading_vector(h, speed))
-            return True
+            return 0.0
         rel = np.array([(nb.dx, nb.dy) for nb in loc])
         m = rules.spring_vector(rel, self.p.spacing, self.p.spring_gain)
         if rules.dead_zone(m, self.p.dead_zone):
             ctx.set_velocity(0.0, 0.0)
-            return False
+            return self.p.settled_poll
         h = math.atan2(m[1], m[0])
         ctx.set_velocity(*rules.heading_vector(h, speed))
-        return True
+        return self.p.moving_poll
 
     # ---- formation hooks (network defaults; the chain formations override them) ---------------
     def _choose_join(self, ctx: Any, gid: int, members: list) -> tuple[int, int] | None:

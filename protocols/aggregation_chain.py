@@ -32,7 +32,9 @@ import numpy as np
 from protocols import rules
 from protocols.aggregation import BROKEN, AggregationParams, AggregationProtocol
 from protocols.aggregation_msgs import (
+    ACTIVE,
     CHAIN,
+    DORMANT,
     MEMBER,
     Beacon,
     Insert,
@@ -57,6 +59,7 @@ class ChainAggregation(AggregationProtocol):
         self.cr = -1  # right key neighbour
         self.claims: dict[int, tuple[int, float]] = {}  # side -> (merger, time)
         self.key_seen: dict[int, float] = {}
+        self.key_k: dict[int, int] = {}  # the slot a key neighbour holds, when known
         self.slot_dir: np.ndarray | None = None  # remembered direction of a hanging slot
         self.merge_since = 0.0
         self.gain = 2.0 / params.spacing  # proportional gains, per second, capped by speed
@@ -67,6 +70,7 @@ class ChainAggregation(AggregationProtocol):
         self.cl = self.cr = -1
         self.claims.clear()
         self.key_seen.clear()
+        self.key_k.clear()
         self.slot_dir = None
 
     def _set_keys(self, ctx: Any, left: int, right: int) -> None:
@@ -77,6 +81,7 @@ class ChainAggregation(AggregationProtocol):
             self._update_links(ctx, [j for j in (left, right) if j >= 0])
 
     def _become_chain(self, ctx: Any, left: int, right: int) -> None:
+        ctx.record("chain_insert", left=left, right=right)
         self.state = CHAIN
         self.chain |= slot_bit(ctx.id, self.k, ctx.config.robots)
         ctx.set_state("loop" if self.loop else "line")
@@ -113,11 +118,26 @@ class ChainAggregation(AggregationProtocol):
         super()._member_hears(ctx, s, b)
         if self.state == CHAIN and b.state == CHAIN and b.group is not None:
             if b.group.gid == self.gid:
-                self._adopt_neighbour(ctx, s, b.left, b.right)
+                self._adopt_neighbour(ctx, s, b.left, b.right, b.k)
         if s in self.key_seen:
             self.key_seen[s] = ctx.now
+            if self.state == CHAIN and self._left_me(s, b):
+                ctx.record("chain_broken", gid=self.gid, lost=s)
+                self._disband(ctx, BROKEN, 0)
 
-    def _adopt_neighbour(self, ctx: Any, m: int, left: int, right: int) -> None:
+    def _left_me(self, s: int, b: Beacon) -> bool:
+        """Whether key neighbour ``s``'s beacon says it is no longer in my group.
+
+        A beacon older than the neighbour's slot (a join or pair request still in flight
+        when it was sent) proves nothing: only a newer slot, or the same slot outside any
+        request, does (spec 11.5.1: act on fresh information only).
+        """
+        if b.group is not None and b.group.gid == self.gid:
+            return False
+        k = self.key_k.get(s, -1)
+        return b.k > k or (b.k == k and b.state in (ACTIVE, DORMANT))
+
+    def _adopt_neighbour(self, ctx: Any, m: int, left: int, right: int, k: int) -> None:
         """Take ``m`` in if it claims to sit in my slot (beacon or Insert; idempotent)."""
         me = ctx.id
         changed = False
@@ -131,13 +151,15 @@ class ChainAggregation(AggregationProtocol):
             self.cl = m
             changed = True
         if changed:
+            ctx.record("chain_adopt", merger=m, left=self.cl, right=self.cr)
             self._set_keys(ctx, self.cl, self.cr)
+            self.key_k[m] = k
 
     def _on_insert(self, ctx: Any, s: int, m: Insert) -> None:
         if self.state == CHAIN and m.gid == self.gid:
             self.joined |= slot_bit(s, m.k, ctx.config.robots)
             self.chain |= slot_bit(s, m.k, ctx.config.robots)
-            self._adopt_neighbour(ctx, s, m.left, m.right)
+            self._adopt_neighbour(ctx, s, m.left, m.right, m.k)
 
     # ---- founding -----------------------------------------------------------------------
     def _on_founded(self, ctx: Any, partner: int) -> None:
@@ -146,12 +168,17 @@ class ChainAggregation(AggregationProtocol):
             self._become_chain(ctx, partner, partner)
         else:
             self._become_chain(ctx, -1, partner)
+        self.key_k[partner] = self.partner_k
 
     def _on_paired(self, ctx: Any, founder: int) -> None:
         if self.loop:
             self._become_chain(ctx, founder, founder)
         else:
             self._become_chain(ctx, founder, -1)
+        n = ctx.config.robots
+        self.key_k[founder] = max(
+            (k for k in range(64) if self.joined & slot_bit(founder, k, n)), default=-1
+        )
 
     # ---- joining ------------------------------------------------------------------------
     def _choose_join(self, ctx: Any, gid: int, members: list) -> tuple[int, int] | None:
@@ -224,7 +251,7 @@ class ChainAggregation(AggregationProtocol):
         keys = (self.cl, self.cr)
         return [nb for nb in ctx.sense() if nb.id in keys]
 
-    def _member_motion(self, ctx: Any, loc: list) -> bool:
+    def _member_motion(self, ctx: Any, loc: list) -> float:
         self._now = ctx.now
         now = ctx.now
         for nb in loc:
@@ -236,33 +263,33 @@ class ChainAggregation(AggregationProtocol):
             if j not in rel and now - t > self.p.lost_after:
                 ctx.record("chain_broken", gid=self.gid, lost=j)
                 self._disband(ctx, BROKEN, 0)
-                return False
+                return 0.0
         if self.loop:
             v = self._loop_velocity(ctx, rel)
         else:
             v = self._line_velocity(rel)
         return self._drive(ctx, v)
 
-    def _drive(self, ctx: Any, v: np.ndarray) -> bool:
+    def _drive(self, ctx: Any, v: np.ndarray) -> float:
         speed = float(np.hypot(v[0], v[1]))
         if speed < 0.01:
             ctx.set_velocity(0.0, 0.0)
-            return False
+            return self.p.settled_poll
         cap = ctx.config.speed
         if speed > cap:
             v = v * (cap / speed)
         ctx.set_velocity(float(v[0]), float(v[1]))
-        return True
+        return self.p.moving_poll
 
-    def _merge_step(self, ctx: Any, rel: dict[int, np.ndarray]) -> bool:
+    def _merge_step(self, ctx: Any, rel: dict[int, np.ndarray]) -> float:
         """Move to the slot; on arrival, insert."""
         if ctx.now - self.merge_since > self.p.merge_timeout:
             self._abandon(ctx)
-            return False
+            return 0.0
         dest = self._merge_destination(rel)
         if dest is None:  # a slot robot is out of sight: wait (the time-out bounds it)
             ctx.set_velocity(0.0, 0.0)
-            return True
+            return 0.0
         d = float(np.hypot(dest[0], dest[1]))
         if d < self.p.tolerance:
             ctx.set_velocity(0.0, 0.0)
@@ -271,10 +298,10 @@ class ChainAggregation(AggregationProtocol):
                 if j >= 0:
                     ctx.send(j, msg)
             self._become_chain(ctx, self.cl, self.cr)
-            return False
+            return self.p.moving_poll
         v = rules.seek_velocity(dest, ctx.config.speed, 0.5 / ctx.config.control_period)
         ctx.set_velocity(float(v[0]), float(v[1]))
-        return True
+        return 0.0
 
     def _merge_destination(self, rel: dict[int, np.ndarray]) -> np.ndarray | None:
         D = self.p.spacing

@@ -108,7 +108,8 @@ class GroupInfo:
     chain : int
         Grow-only bitmask of slots inserted into the line or loop.
     dominant : bool
-        Latched once a replica saw more than half the swarm.
+        The sender's own judgement (its live estimate is more than half the swarm);
+        informational: every replica judges dominance from its own estimate.
     """
 
     gid: int

@@ -225,7 +225,7 @@ def test_an_expired_group_disbands_by_flood_and_its_robots_go_dormant():
     assert m.state == DORMANT and "wake" in c.timers and m.disbands_started == 1
 
 
-def test_a_dominant_group_never_expires_and_refuses_disbands_but_not_a_broken_chain():
+def test_a_dominant_group_never_expires_refuses_disbands_but_not_a_broken_chain():
     members = [(i, 0) for i in range(6)]  # 6 of 10 > N/2
     g = group(make_gid(0, 1), members, t0=0.0)
     m, c = member(0, g, now=100.0)
@@ -233,11 +233,19 @@ def test_a_dominant_group_never_expires_and_refuses_disbands_but_not_a_broken_ch
     m.table[1] = (c.now, member_beacon(g))
     m.on_tick(c)
     assert m.dominant and m.deadline() == math.inf and m.state == MEMBER
-    m.on_message(c, 1, Disband(g.gid, -1, 0, 6))
-    m.on_message(c, 1, Disband(g.gid, make_gid(9, 1), 9, 6))
-    assert m.state == MEMBER
-    m.on_message(c, 1, Disband(g.gid, BROKEN, 0, 6))
-    assert m.state == DORMANT
+    m.on_message(c, 1, Disband(g.gid, -1, 0, 6))  # refused; the sender is tombstoned
+    assert m.size_estimate == 5
+    m.on_tick(c)  # 5 of 10 is not a majority any more: the group is mortal again
+    assert not m.dominant and m.state == DORMANT
+
+    m2, c2 = member(0, g, now=100.0)
+    c2.place(1, 0.5, 0.0)
+    m2.table[1] = (c2.now, member_beacon(g))
+    m2.on_tick(c2)
+    m2.on_message(c2, 9, Disband(g.gid, make_gid(9, 1), 9, 6))  # 9 is not a member
+    assert m2.state == MEMBER and m2.size_estimate == 6
+    m2.on_message(c2, 1, Disband(g.gid, BROKEN, 0, 6))
+    assert m2.state == DORMANT
 
 
 def test_smaller_group_disband_is_accepted_only_by_members_that_think_they_are_smaller():
@@ -246,7 +254,8 @@ def test_smaller_group_disband_is_accepted_only_by_members_that_think_they_are_s
     m, c = member(1, g)
     m.on_message(c, 2, Disband(g.gid, winner, 2, 2))  # my estimate 3 > 2: refuse
     assert m.state == MEMBER and c.take(Disband) == []
-    m.on_message(c, 2, Disband(g.gid, winner, 4, 3))
+    assert m.size_estimate == 2  # ... but the sender has left: it is no longer counted
+    m.on_message(c, 3, Disband(g.gid, winner, 4, 3))
     assert m.state == DORMANT
     ((to, d),) = c.take(Disband)
     assert to is None and d.winner == winner  # re-broadcast once
