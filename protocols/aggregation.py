@@ -80,7 +80,10 @@ class AggregationParams:
     tolerance : float
         Arrival / spacing tolerance of the line and loop mergers.
     beacon_period : float
-        Seconds between beacons (every robot, every state).
+        Seconds between beacons of robots outside a group (encounters are brief).
+    member_beacon_period : float
+        Seconds between beacons of group members (they gossip the membership and let
+        passing robots find the group; half the rate halves the radio load).
     beacon_stale : float
         Beacon information older than this is not acted on.
     silent_after : float
@@ -112,8 +115,9 @@ class AggregationParams:
     dead_zone: float = 0.08
     tolerance: float = 0.06
     beacon_period: float = 0.25
-    beacon_stale: float = 0.6
-    silent_after: float = 1.5
+    member_beacon_period: float = 0.5
+    beacon_stale: float = 1.2
+    silent_after: float = 3.0
     handshake_timeout: float = 0.15
     merge_timeout: float = 4.0
     group_life: float = 10.0
@@ -253,7 +257,10 @@ class AggregationProtocol(Protocol):
         """Beacons, wake-up from dormancy, handshake time-outs, wall bounces, polling."""
         if name == "beacon":
             self._beacon(ctx)
-            ctx.set_timer("beacon", self.p.beacon_period)
+            in_group = self.state in _IN_GROUP
+            ctx.set_timer(
+                "beacon", self.p.member_beacon_period if in_group else self.p.beacon_period
+            )
         elif name == "wake":
             if self.state == DORMANT:
                 self._become_active(ctx)
@@ -736,8 +743,7 @@ class AggregationProtocol(Protocol):
             )
             ctx.set_velocity(*rules.heading_vector(h, speed))
             return 0.0
-        rel = np.array([(nb.dx, nb.dy) for nb in loc])
-        m = rules.spring_vector(rel, self.p.spacing, self.p.spring_gain)
+        m = rules.spring_sum([(nb.dx, nb.dy) for nb in loc], self.p.spacing, self.p.spring_gain)
         if rules.dead_zone(m, self.p.dead_zone):
             ctx.set_velocity(0.0, 0.0)
             return self.p.settled_poll

@@ -60,6 +60,7 @@ class ChainAggregation(AggregationProtocol):
         self.claims: dict[int, tuple[int, float]] = {}  # side -> (merger, time)
         self.key_seen: dict[int, float] = {}
         self.key_k: dict[int, int] = {}  # the slot a key neighbour holds, when known
+        self.key_since: dict[int, float] = {}  # when each key neighbour became one
         self.slot_dir: np.ndarray | None = None  # remembered direction of a hanging slot
         self.merge_since = 0.0
         self.gain = 2.0 / params.spacing  # proportional gains, per second, capped by speed
@@ -71,12 +72,14 @@ class ChainAggregation(AggregationProtocol):
         self.claims.clear()
         self.key_seen.clear()
         self.key_k.clear()
+        self.key_since.clear()
         self.slot_dir = None
 
     def _set_keys(self, ctx: Any, left: int, right: int) -> None:
         self.cl, self.cr = left, right
         now = ctx.now
         self.key_seen = {j: now for j in (left, right) if j >= 0}
+        self.key_since = {j: self.key_since.get(j, now) for j in (left, right) if j >= 0}
         if self.state == CHAIN:
             self._update_links(ctx, [j for j in (left, right) if j >= 0])
 
@@ -260,7 +263,10 @@ class ChainAggregation(AggregationProtocol):
         if self.state == MEMBER:
             return self._merge_step(ctx, rel)
         for j, t in self.key_seen.items():
-            if j not in rel and now - t > self.p.lost_after:
+            heard = self.table.get(j)
+            last = max(heard[0] if heard is not None else -math.inf, self.key_since.get(j, now))
+            silent = now - last > self.p.silent_after  # sensed but mute: crashed
+            if (j not in rel and now - t > self.p.lost_after) or silent:
                 ctx.record("chain_broken", gid=self.gid, lost=j)
                 self._disband(ctx, BROKEN, 0)
                 return 0.0

@@ -8,6 +8,9 @@ Keeping the rules in one place means the asynchronous protocols and the lock-ste
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterable
+
 import numpy as np
 
 # ---- consensus and role-assignment rules -------------------------------------------------
@@ -223,7 +226,7 @@ def wrap_angle(a: float) -> float:
     >>> round(wrap_angle(3 * np.pi / 2), 6) == round(-np.pi / 2, 6)
     True
     """
-    return float((a + np.pi) % (2.0 * np.pi) - np.pi)
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def unit(v: np.ndarray) -> np.ndarray:
@@ -247,7 +250,7 @@ def cross2(a: np.ndarray, b: np.ndarray) -> float:
 
 def heading_vector(heading: float, speed: float = 1.0) -> tuple[float, float]:
     """Velocity ``speed * (cos h, sin h)`` as a pair of floats."""
-    return (speed * float(np.cos(heading)), speed * float(np.sin(heading)))
+    return (speed * math.cos(heading), speed * math.sin(heading))
 
 
 def orbit_heading(rel_centre: np.ndarray, radius: float, step: float, direction: int = 1) -> float:
@@ -271,17 +274,17 @@ def orbit_heading(rel_centre: np.ndarray, radius: float, step: float, direction:
         nearer than ``radius - step``, otherwise the heading that lands exactly on the circle.
     """
     cx, cy = float(rel_centre[0]), float(rel_centre[1])
-    d = float(np.hypot(cx, cy))
-    to_centre = float(np.arctan2(cy, cx))
+    d = math.hypot(cx, cy)
+    to_centre = math.atan2(cy, cx)
     if d > radius + step:
         return to_centre
-    theta = wrap_angle(to_centre + np.pi)  # direction centre -> robot
+    theta = wrap_angle(to_centre + math.pi)  # direction centre -> robot
     if d + step < radius or d == 0.0:
         return theta
     # Law of cosines; clamped because the band edges give |x| = 1 up to rounding (quirk 12.2).
     x = (d * d + step * step - radius * radius) / (2.0 * d * step)
-    alpha = float(np.arccos(min(1.0, max(-1.0, x))))
-    return wrap_angle(theta + direction * (np.pi - alpha))
+    alpha = math.acos(min(1.0, max(-1.0, x)))
+    return wrap_angle(theta + direction * (math.pi - alpha))
 
 
 def spring_vector(rel: np.ndarray, spacing: float, gain: float = 0.5) -> np.ndarray:
@@ -312,9 +315,39 @@ def spring_vector(rel: np.ndarray, spacing: float, gain: float = 0.5) -> np.ndar
     return (coef[:, None] * rel[ok]).sum(axis=0)
 
 
+def spring_sum(
+    rel: Iterable[tuple[float, float]], spacing: float, gain: float = 0.5
+) -> tuple[float, float]:
+    """:func:`spring_vector` for a handful of neighbours, in plain floats (no numpy).
+
+    The asynchronous protocols call it every control step with two to six neighbours,
+    where numpy's per-call overhead would dominate.
+
+    Parameters
+    ----------
+    rel : iterable of (dx, dy)
+        Relative positions of the neighbours.
+    spacing, gain : float
+        As for :func:`spring_vector`.
+
+    Returns
+    -------
+    (float, float)
+        The spring vector.
+    """
+    mx = my = 0.0
+    for dx, dy in rel:
+        d = math.hypot(dx, dy)
+        if d > 0.0:
+            c = gain * (d - spacing) / d
+            mx += c * dx
+            my += c * dy
+    return mx, my
+
+
 def dead_zone(vec: np.ndarray, threshold: float) -> bool:
     """True when ``|vec| < threshold``: the bang-bang rules stand still (spec 2.5, 2.6)."""
-    return float(np.hypot(vec[0], vec[1])) < threshold
+    return math.hypot(vec[0], vec[1]) < threshold
 
 
 def interior_angle(rel_left: np.ndarray, rel_right: np.ndarray) -> float:

@@ -8,9 +8,9 @@ import networkx as nx
 import pytest
 
 from protocols.aggregation import AggregationParams
-from protocols.aggregation_observe import belief_conflicts, group_graph, is_aggregated
+from protocols.aggregation_observe import group_graph
 from protocols.aggregation_run import arena_side, choose_seeds, run_aggregation
-from swarm_des.config import Crash, FaultConfig, RadioConfig, SwarmConfig
+from swarm_des.config import Crash, FaultConfig, Partition, RadioConfig, SwarmConfig
 
 N = 30
 CAP = 600.0
@@ -66,23 +66,27 @@ def test_network_aggregates_with_loss_and_exponential_latency():
     assert run.result.metrics["messages"]["lost_by_reason"]["loss"] > 0
 
 
-def test_crashes_are_survived_and_the_rest_stays_consistent():
+@pytest.mark.parametrize(("formation", "seed"), [("network", 4), ("loop", 3)])
+def test_crashes_are_survived_and_the_rest_aggregates(formation, seed):
+    # Three robots crash early; crashed members are tombstoned by silence, a loop that
+    # held one breaks and disbands cleanly, and the 27 others end in one group.
     crashes = tuple(Crash(robot=i, time=20.0 + i) for i in range(3))
     cfg = config(faults=FaultConfig(crashes=crashes))
-    run = run_aggregation(cfg, AggregationParams(), seed=3, until=120.0)
-    assert run.result.sim_time > 0
-    assert belief_conflicts(run.sim) <= 1
-    assert run.summary["inside_arena"]
+    run = run_aggregation(cfg, AggregationParams(formation=formation), seed=seed, until=400.0)
+    s = run.summary
+    assert s["aggregated"] and s["shape_ok"] and s["belief_conflicts"] == 0
+    alive = [p for r, p in zip(run.sim.robots, run.sim.protocols, strict=True) if not r.crashed]
+    assert len(alive) == N - 3
+    assert all(p.size_estimate == N - 3 for p in alive)
+    assert s["detected_time"] is None  # robots wait for N: a crash is not a departure
 
 
-def test_chain_break_disbands_cleanly():
-    # A loop member crashing breaks the loop: the group disbands and robots start again.
-    crashes = (Crash(robot=0, time=40.0),)
-    cfg = config(faults=FaultConfig(crashes=crashes))
-    run = run_aggregation(cfg, AggregationParams(formation="loop"), seed=1, until=80.0)
-    kinds = {e.kind for e in run.result.trace}
-    assert "crash" in kinds
-    assert not is_aggregated(run.sim, "loop") or run.summary["belief_conflicts"] == 0
+def test_a_radio_partition_heals_into_one_group():
+    cut = Partition(robots=tuple(range(10)), start=10.0, end=60.0)
+    cfg = config(faults=FaultConfig(partitions=(cut,)))
+    run = run_aggregation(cfg, AggregationParams(), seed=2, until=CAP)
+    check_run(run, "network")
+    assert run.result.metrics["messages"]["lost_by_reason"]["partition"] > 0
 
 
 def test_same_seed_same_trace_and_different_seed_different_trace():
