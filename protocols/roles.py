@@ -92,12 +92,23 @@ class Claim:
     hops: int
 
 
+#: Row layout of a claim batch: source, role, seq, sender's hops from the source, value.
+BATCH_DTYPE = np.dtype([("s", "<i8"), ("r", "<i8"), ("q", "<i8"), ("h", "<i8"), ("v", "<f8")])
+
+
 @dataclass(frozen=True, slots=True)
 class ClaimBatch:
-    """Entries a neighbour lacked (anti-entropy answer): ``(source, role, value, seq)``."""
+    """Several entries at once (relayed claims, or an anti-entropy answer), packed as the
+    immutable bytes of a :data:`BATCH_DTYPE` array so that merging is column-wise."""
 
-    entries: tuple[tuple[int, int, float, int], ...]
-    hops: tuple[int, ...]
+    data: bytes
+
+    def rows(self) -> np.ndarray:
+        """The entries as a structured array."""
+        return np.frombuffer(self.data, dtype=BATCH_DTYPE)
+
+    def __len__(self) -> int:
+        return len(self.data) // BATCH_DTYPE.itemsize
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,7 +157,6 @@ class RolesRobot(Protocol):
         self._ticks = 0
         self._next_wave = 0.0
         self._heard_final: set[int] = set()
-        self._queue: dict[int, dict[int, None]] = {}
         self.links = ReliableLinks(params.rto)
         self.wave = EchoWave(self.links, self._vote, self._decide)
 
@@ -166,6 +176,7 @@ class RolesRobot(Protocol):
         self.dist = np.full(n, n + 1, dtype=np.int64)
         self.dist[me] = 0
         self._nb_dist = {k: np.full(n, n + 1, dtype=np.int64) for k in self.neighbours}
+        self._pending = np.zeros((len(self.neighbours), n), dtype=bool)  # per-neighbour queue
         r0 = int(np.argmax(self.pref))
         self._set_entry(me, r0, float(self.pref[r0]), 0)
         ctx.set_state(f"r{r0}")
@@ -181,15 +192,14 @@ class RolesRobot(Protocol):
         self.count[role] += 1
 
     def _announce(self, ctx: RobotContext) -> None:
-        for k in self.neighbours:
-            self._send_entry(ctx, k, self.me)
-
-    def _send_entry(self, ctx: RobotContext, k: int, s: int) -> None:
-        """Send our entry for source ``s`` to ``k``: now, or in the next batch."""
         if self.params.batch <= 0 or self.params.reference:
-            ctx.send(k, self._claim(s))
+            for k in self.neighbours:
+                ctx.send(k, self._claim(self.me))
             return
-        self._queue.setdefault(k, {})[s] = None  # insertion-ordered, one slot per source
+        self._pending[:, self.me] = True
+        self._arm_flush(ctx)
+
+    def _arm_flush(self, ctx: RobotContext) -> None:
         if not ctx.has_timer("flush"):
             ctx.set_timer("flush", self.params.batch)
 
@@ -198,22 +208,26 @@ class RolesRobot(Protocol):
             s, int(self.role[s]), float(self.value[s]), int(self.seq[s]), int(self.dist[s])
         )
 
+    def _batch(self, srcs: np.ndarray) -> ClaimBatch:
+        rows = np.empty(len(srcs), dtype=BATCH_DTYPE)
+        rows["s"], rows["r"], rows["q"] = srcs, self.role[srcs], self.seq[srcs]
+        rows["h"], rows["v"] = self.dist[srcs], self.value[srcs]
+        return ClaimBatch(rows.tobytes())
+
     def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
         if name != "flush":
             return
-        queue, self._queue = self._queue, {}
         gradient = self.params.relay == "gradient"
-        for k in sorted(queue):
-            nd = self._nb_dist[k]
-            # what we learned while waiting may show k is no farther from a source than us
-            srcs = [s for s in queue[k] if s == self.me or not gradient or nd[s] > self.dist[s]]
-            if srcs:
-                entries = tuple(
-                    (s, int(self.role[s]), float(self.value[s]), int(self.seq[s])) for s in srcs
-                )
-                ctx.send(k, ClaimBatch(entries, tuple(int(self.dist[s]) for s in srcs)))
+        for a, k in enumerate(self.neighbours):
+            srcs = np.flatnonzero(self._pending[a])
+            if gradient and len(srcs):
+                # what we learned while waiting may show k is no farther from a source than us
+                keep = (srcs == self.me) | (self._nb_dist[k][srcs] > self.dist[srcs])
+                srcs = srcs[keep]
+            if len(srcs):
+                ctx.send(k, self._batch(srcs))
+        self._pending[:] = False
 
-    # -- claims -------------------------------------------------------------------------
     def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
         if isinstance(msg, Claim):
             self._on_claim(ctx, sender, msg.source, msg.role, msg.value, msg.seq, msg.hops)
@@ -221,8 +235,7 @@ class RolesRobot(Protocol):
         elif isinstance(msg, SeqDigest):
             self._on_digest(ctx, sender, msg)
         elif isinstance(msg, ClaimBatch):
-            for (s, r, v, q), h in zip(msg.entries, msg.hops, strict=True):
-                self._on_claim(ctx, sender, s, r, v, q, h)
+            self._merge(ctx, sender, msg)
             self._after_merge(ctx)
         elif isinstance(msg, Final):
             self._heard_final.add(sender)
@@ -249,12 +262,43 @@ class RolesRobot(Protocol):
             self._yield(ctx)  # the reference tests only the incoming claim, with >=
 
     def _relay(self, ctx: RobotContext, sender: int, s: int) -> None:
+        """Relay one accepted claim at once (the reference's per-claim relay)."""
         mine = self.dist[s]
         gradient = self.params.relay == "gradient"
+        msg = self._claim(s)
         for k in self.neighbours:
             if k == sender or (gradient and self._nb_dist[k][s] <= mine):
                 continue  # k is not farther from the source than we are
-            self._send_entry(ctx, k, s)
+            ctx.send(k, msg)
+
+    def _merge(self, ctx: RobotContext, sender: int, msg: ClaimBatch) -> None:
+        """Accept the newer entries of a batch, column-wise, and queue their relay."""
+        rows = msg.rows()
+        src, seq, hops = rows["s"], rows["q"], rows["h"]
+        nd = self._nb_dist.get(sender)
+        if nd is not None:
+            nd[src] = np.minimum(nd[src], hops)
+        self.dist[src] = np.minimum(self.dist[src], hops + 1)
+        new = (src != self.me) & (seq > self.seq[src])
+        if not new.any():
+            return
+        s = src[new]
+        roles = rows["r"][new]
+        count = self.count
+        for o, r in zip(self.role[s].tolist(), roles.tolist(), strict=True):
+            if o >= 0:
+                count[o] -= 1  # few entries per batch: a loop beats bincount
+            count[r] += 1
+        self.role[s] = roles
+        self.value[s] = rows["v"][new]
+        self.seq[s] = seq[new]
+        self._changed_at = ctx.now
+        gradient = self.params.relay == "gradient"
+        for a, k in enumerate(self.neighbours):
+            if k == sender:
+                continue
+            self._pending[a, s[self._nb_dist[k][s] > self.dist[s]] if gradient else s] = True
+        self._arm_flush(ctx)
 
     def _after_merge(self, ctx: RobotContext) -> None:
         if not self.params.reference:
@@ -306,12 +350,9 @@ class RolesRobot(Protocol):
         if self.params.reference:
             return
         theirs = np.asarray(msg.seqs)
-        newer = np.flatnonzero(self.seq > theirs).tolist()
-        if newer:
-            entries = tuple(
-                (s, int(self.role[s]), float(self.value[s]), int(self.seq[s])) for s in newer
-            )
-            ctx.send(sender, ClaimBatch(entries, tuple(int(self.dist[s]) for s in newer)))
+        newer = np.flatnonzero(self.seq > theirs)
+        if len(newer):
+            ctx.send(sender, self._batch(newer))
 
     # -- finality -----------------------------------------------------------------------
     @property
