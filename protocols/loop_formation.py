@@ -648,8 +648,11 @@ class LoopFormer:
                 RingToken(token.channel, token.origin, token.wave, token.kind, token.hops, 0.0, ok),
             )
         elif token.kind == "done":
+            # The initiator has stopped (in a mission it has moved on and no longer acks this
+            # stage's tokens), so the wave ends at its left neighbour.
+            if self.right != token.origin:
+                self.relay.forward(ctx, self.right, token)
             self._switch_done(ctx)
-            self.relay.forward(ctx, self.right, token)
 
     def _switch_done(self, ctx: RobotContext) -> None:
         if self.state == "done":

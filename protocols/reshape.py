@@ -75,6 +75,13 @@ class ReshapeParams:
         Pause of the initiator between two waves (seconds).
     rto : float
         Retransmission time-out of one wave hop (seconds).
+    wall_gain, wall_margin : float
+        Robots closer to a wall than ``wall_margin`` are pushed off it with this gain (0:
+        off), so that the walls do not hold a loop formed in a corner. The margin is small:
+        a strong push over a wide band would squeeze the loop instead.
+    side_tolerance : float
+        The stage also waits until every side is within this fraction of the spacing (0:
+        angles only, as the reference), so the shape has its size as well as its angles.
     """
 
     spacing: float = 0.52
@@ -88,6 +95,9 @@ class ReshapeParams:
     stretch_tolerance: float = 0.1
     wave_gap: float = 0.25
     rto: float = 0.1
+    wall_gain: float = 2.0
+    wall_margin: float = 0.25
+    side_tolerance: float = 0.1
 
 
 class LoopReshaper:
@@ -181,8 +191,20 @@ class LoopReshaper:
         fb = sma_feedback(*rel_l, *rel_r, self.target, p.spacing, p.k_lin, p.k_bend, p.guard)
         self.angle = fb.angle
         self.error = abs(wrap(fb.angle - self.target))
-        self.window = self.error if self.window is None else max(self.window, self.error)
-        ctx.set_velocity(p.gain * fb.fx, p.gain * fb.fy)
+        gauge = self.error
+        if self.phase == "reshape" and p.side_tolerance > 0:
+            # the sides count too, scaled so that side_tolerance weighs like detect
+            side = max(abs(math.hypot(*rel_l) - p.spacing), abs(math.hypot(*rel_r) - p.spacing))
+            gauge = max(gauge, p.detect * side / (p.side_tolerance * p.spacing))
+        self.window = gauge if self.window is None else max(self.window, gauge)
+        fx, fy = fb.fx, fb.fy
+        if p.wall_gain:
+            # walls would squeeze a loop formed in a corner; push it off them instead
+            for wall in ctx.sense_walls():
+                if wall.dist < p.wall_margin:
+                    push = p.wall_gain * (p.wall_margin - wall.dist)
+                    fx, fy = fx + push * wall.nx, fy + push * wall.ny
+        ctx.set_velocity(p.gain * fx, p.gain * fy)
 
     def _lost(self, ctx: RobotContext, rel_l: Any, rel_r: Any) -> None:
         # A neighbour out of sensing range: go to the midpoint last shared with it (dead
@@ -241,13 +263,22 @@ class LoopReshaper:
     def _visit(self, ctx: RobotContext, token: RingToken) -> None:
         self._switch(ctx, token.kind)
         value = max(token.value, self._fold())
-        self.relay.forward(
-            ctx,
-            self.right,
-            RingToken(
-                token.channel, token.origin, token.wave, token.kind, token.hops, value, token.ok
-            ),
-        )
+        # The initiator does not wait for its done wave (it has stopped, and in a mission
+        # moved on), so that wave ends at the initiator's left neighbour.
+        if not (token.kind == "done" and self.right == token.origin):
+            self.relay.forward(
+                ctx,
+                self.right,
+                RingToken(
+                    token.channel,
+                    token.origin,
+                    token.wave,
+                    token.kind,
+                    token.hops,
+                    value,
+                    token.ok,
+                ),
+            )
         if self.phase == "done":
             self._finish(ctx)
 
