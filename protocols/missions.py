@@ -45,6 +45,7 @@ from protocols.reshape import LoopReshaper, ReshapeParams
 from protocols.ring import RingAck
 from protocols.ring_roles import RingRoles
 from protocols.roles import RolesParams, RolesRobot
+from protocols.stage import StageProtocol
 from swarm_des.robot import RobotContext
 
 __all__ = ["FULL", "LOOP_FIRST", "Advance", "MissionPlan", "MissionRobot", "StageContext"]
@@ -209,25 +210,6 @@ class StageContext:
         self.active = False
 
 
-class _StageAdapter:
-    """Gives a stage object (start / tick / message / timer) the Protocol handler names."""
-
-    def __init__(self, stage: Any) -> None:
-        self.stage = stage
-
-    def on_start(self, ctx: Any) -> None:
-        self.stage.start(ctx)
-
-    def on_tick(self, ctx: Any) -> None:
-        self.stage.tick(ctx)
-
-    def on_message(self, ctx: Any, sender: int, msg: Any) -> None:
-        self.stage.message(ctx, sender, msg)
-
-    def on_timer(self, ctx: Any, name: str, data: Any) -> None:
-        self.stage.timer(ctx, name, data)
-
-
 class MissionRobot(Protocol):
     """One robot of a mission.
 
@@ -283,7 +265,7 @@ class MissionRobot(Protocol):
             params = replace(p.aggregation, formation="loop")
             return ChainAggregation(params, seed=self.seed_robot)
         if name == "ring-roles":
-            return _StageAdapter(
+            return StageProtocol(
                 RingRoles(self.left, self.right, self._id == 0, self._got_role, p.reshape.rto)
             )
         if name == "decide":
@@ -292,12 +274,12 @@ class MissionRobot(Protocol):
         if name == "roles":
             return RolesRobot(p.roles)
         if name == "loop":
-            return _StageAdapter(
+            return StageProtocol(
                 LoopFormer(self.role, len(p.targets[0]), p.loop, on_done=self._loop_done)
             )
         if name == "reshape":
             targets = p.targets[max(self.decision, 0)]
-            return _StageAdapter(
+            return StageProtocol(
                 LoopReshaper(
                     self.left, self.right, self.role, targets, p.reshape, on_done=self._reshape_done
                 )

@@ -16,9 +16,19 @@ __all__ = ["StageProtocol"]
 
 
 class StageProtocol(Protocol):
-    """Runs ``self.stage`` (set by the subclass) as the robot's protocol."""
+    """Runs a stage object as the robot's protocol.
+
+    Parameters
+    ----------
+    stage : object, optional
+        The stage; subclasses may set ``self.stage`` themselves instead.
+    """
 
     stage: Any
+
+    def __init__(self, stage: Any = None) -> None:
+        if stage is not None:
+            self.stage = stage
 
     def on_start(self, ctx: RobotContext) -> None:
         self.stage.start(ctx)
