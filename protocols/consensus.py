@@ -95,7 +95,7 @@ class State:
     version: int
     p: tuple[float, ...]
     echo: tuple[tuple[int, int], ...]
-    group: GroupReport
+    group: Any  # GroupReport on a graph, ArcReport on a loop
     aborted: int
 
 
@@ -172,14 +172,13 @@ class ConsensusRobot(Protocol):
 
     # -- life cycle ---------------------------------------------------------------------
     def on_start(self, ctx: RobotContext) -> None:
-        rc = ctx.config.comm_range
-        self.neighbours = tuple(n.id for n in ctx.sense() if n.dist <= rc)
+        self.neighbours = self._find_neighbours(ctx)
         self.wave.neighbours = self.neighbours
         d = self.params.decisions
         if self.p is None:
             self.p = rules.initial_preferences(ctx.rng, 1, d)[0]
         self.decision = rules.dominant(self.p)
-        self.tree = GroupTree(ctx.id, ctx.config.robots)
+        self.tree = self._new_estimator(ctx)
         self.tree.update(self.decision, self.epoch, self._nb_group)
         ctx.set_state(f"d{self.decision}")
         self._broadcast(ctx)
@@ -281,13 +280,13 @@ class ConsensusRobot(Protocol):
         if self._news == 0:
             return  # rule (i): nothing new
         prm, now = self.params, ctx.now
-        rows = list(np.array([self._nb_p[j] for j in nbs], dtype=float))
-        agree = all(self._nb_group[j].decision == self.decision for j in nbs)
+        rows = self._rows(nbs)
+        agree = all(self._agrees(j) for j in nbs)
         fresh = all(
             self._nb_v[j] > self._used_sharp.get(j, -1) and now - self._nb_rx[j] <= prm.fresh
             for j in nbs
         )
-        weights = [self._weight(self._nb_group[j]) for j in nbs]
+        weights = self._weights(nbs)
         own = self._weight(self.tree.report) if prm.host_weight == "group" else 1.0
         new, sharpened = rules.consensus_update(
             self.p, rows, agree, own, weights, sharpen_allowed=fresh
@@ -299,6 +298,32 @@ class ConsensusRobot(Protocol):
             self.sharpenings += 1
         self.updates += 1
         self._set_p(ctx, new)
+
+    # -- hooks a topology-specific variant overrides (see protocols.loop_roles) ----------
+    def _find_neighbours(self, ctx: RobotContext) -> tuple[int, ...]:
+        """The robots we talk to: those sensed within radio range (a fixed network)."""
+        rc = ctx.config.comm_range
+        return tuple(n.id for n in ctx.sense() if n.dist <= rc)
+
+    def _new_estimator(self, ctx: RobotContext) -> Any:
+        """The group-size estimator (a leader tree on a general graph)."""
+        return GroupTree(ctx.id, ctx.config.robots)
+
+    def _rows(self, nbs: tuple[int, ...]) -> list[np.ndarray]:
+        """Neighbour distributions as the update uses them."""
+        return list(np.array([self._nb_p[j] for j in nbs], dtype=float))
+
+    def _agrees(self, j: int) -> bool:
+        """Whether neighbour j's last report is consistent with our argmax."""
+        return self._nb_group[j].decision == self.decision
+
+    def _weights(self, nbs: tuple[int, ...]) -> list[float]:
+        """Neighbour weights of the disagreeing branch."""
+        return [self._weight(self._nb_group[j]) for j in nbs]
+
+    def _wave_value(self) -> int:
+        """What a termination wave asks every robot to hold (here: the argmax)."""
+        return self.decision
 
     def _weight(self, rep: GroupReport) -> float:
         if self.params.tie_break:
@@ -321,9 +346,7 @@ class ConsensusRobot(Protocol):
     def settled(self) -> bool:
         """Rule (iii): every neighbour reports our argmax and has seen it."""
         return all(
-            j in self._nb_group
-            and self._nb_group[j].decision == self.decision
-            and self._nb_echo.get(j, -1) >= self.dec_since
+            j in self._nb_group and self._agrees(j) and self._nb_echo.get(j, -1) >= self.dec_since
             for j in self.neighbours
         )
 
@@ -341,10 +364,10 @@ class ConsensusRobot(Protocol):
         whole = self.tree.report.size >= ctx.config.robots
         waited = ctx.now - self._settled_since >= self.params.wave_fallback
         if ctx.now >= self._next_wave and (whole or waited):
-            self.wave.start(ctx, max(self.wave.k, self._aborted) + 1, self.decision)
+            self.wave.start(ctx, max(self.wave.k, self._aborted) + 1, self._wave_value())
 
     def _vote(self, ctx: RobotContext, k: int, decision: Any) -> bool:
-        ok = self.committed < 0 and self.decision == decision
+        ok = self.committed < 0 and self._wave_value() == decision
         if ok:
             self._frozen_wave = k  # hold the argmax until this wave's outcome is known
         return ok

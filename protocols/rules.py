@@ -135,6 +135,21 @@ def tie_break_weight(size: float, decision: int, d: int) -> float:
     return size + 0.5 * (d - decision) / d
 
 
+def loop_tie_break(weights: list[float], keys: list[int], factor: float = 1.5) -> list[float]:
+    """Break an exact tie between a loop robot's two neighbour arcs deterministically.
+
+    If both arcs have the same size but different keys (decision, or role offset), the arc
+    with the lower key is weighted ``factor`` times more. The additive bonus of
+    :func:`tie_break_weight` is too small to move the symmetric 15/15 fixed point of a
+    30-robot loop; this rule removes it and leaves unequal arcs untouched.
+    """
+    if len(weights) == 2 and weights[0] == weights[1] and keys[0] != keys[1]:
+        out = list(weights)
+        out[0 if keys[0] < keys[1] else 1] *= factor
+        return out
+    return list(weights)
+
+
 def consensus_update(
     own: np.ndarray,
     neighbours: list[np.ndarray],

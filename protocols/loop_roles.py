@@ -1,0 +1,224 @@
+"""Decision making (spec 5.1) and one-to-one role assignment (5.2) on a closed loop.
+
+Each robot knows its left and right loop neighbours and its loop order (right-steps from
+the loop's first robot), as the loop-formation stage leaves them. It runs the free-running
+consensus of :mod:`protocols.consensus` with three loop-specific changes:
+
+* **roles**: N options (role r = target position r); the left neighbour's vector is
+  rotated one place up and the right neighbour's one place down, and consistency means
+  ``D_left + 1 = D_i = D_right - 1 (mod N)``; at consensus every robot shares the offset
+  ``c = (D_i - order_i) mod N``, so roles ``c + order_i`` are a bijection by construction;
+* **arc sizes by messages**: ``cl`` (consistent robots counted leftwards) and ``cr``
+  (rightwards), each 1 + the neighbour's count, capped at N; arc size = ``cl + cr - 1``;
+* host weight 1 and the equal-arc tie-break of :func:`protocols.rules.loop_tie_break`.
+
+Termination is the same echo wave (on the ring) and commit flood; the wave asks every
+robot to hold the same offset (roles) or decision.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+from protocols import rules
+from protocols.consensus import ConsensusParams, ConsensusRobot
+from protocols.consensus_run import consensus_config
+from protocols.lockstep_loop import loop_consistent
+from swarm_des.config import SwarmConfig
+from swarm_des.networks import place_graph
+from swarm_des.robot import RobotContext
+
+__all__ = ["ArcCounter", "ArcReport", "LoopRobot", "place_loop", "run_loop_sim"]
+
+
+@dataclass(frozen=True, slots=True)
+class ArcReport:
+    """A loop robot's group report: its argmax, epoch and arc counts."""
+
+    decision: int
+    epoch: int
+    cl: int
+    cr: int
+    size: int
+
+
+class ArcCounter:
+    """Arc sizes on a loop from the two neighbours' counts (no leader needed)."""
+
+    __slots__ = ("n", "left", "right", "roles", "report")
+
+    def __init__(self, n: int, left: int, right: int, roles: bool) -> None:
+        self.n, self.left, self.right, self.roles = n, left, right, roles
+        self.report = ArcReport(-1, 0, 1, 1, 1)
+
+    def learn(self, sender: int, rep: ArcReport) -> None:
+        """Nothing to learn beyond the report itself."""
+
+    def update(self, decision: int, epoch: int, reports: dict[int, ArcReport]) -> ArcReport:
+        """Recompute the counts from the neighbours' latest reports."""
+        n, lft, rgt = self.n, reports.get(self.left), reports.get(self.right)
+        cl = cr = 1
+        if lft is not None and loop_consistent(lft.decision, decision, n, self.roles):
+            cl = min(n, lft.cl + 1)
+        if rgt is not None and loop_consistent(decision, rgt.decision, n, self.roles):
+            cr = min(n, rgt.cr + 1)
+        self.report = ArcReport(decision, epoch, cl, cr, min(n, cl + cr - 1))
+        return self.report
+
+
+class LoopRobot(ConsensusRobot):
+    """One robot of loop decision making (``roles=False``) or loop role assignment.
+
+    Parameters
+    ----------
+    params : ConsensusParams
+        ``decisions`` must be N for roles; ``host_weight`` is forced to ``"one"``.
+    left, right : int
+        Ids of the loop neighbours.
+    order : int
+        Loop order (right-steps from the loop's first robot).
+    roles : bool
+        Role assignment (shifted distributions) instead of decision making.
+    initial : array_like, optional
+        Initial distribution (default: drawn from the robot's stream).
+    """
+
+    def __init__(
+        self,
+        params: ConsensusParams,
+        left: int,
+        right: int,
+        order: int,
+        roles: bool,
+        initial: Any = None,
+    ) -> None:
+        super().__init__(replace(params, host_weight="one"), initial)
+        self.left, self.right, self.order, self.roles = left, right, order, roles
+
+    @property
+    def role(self) -> int:
+        """The committed role (roles), or -1."""
+        if self.committed < 0:
+            return -1
+        return (self.committed + self.order) % self.params.decisions
+
+    def _find_neighbours(self, ctx: RobotContext) -> tuple[int, ...]:
+        return (self.left, self.right)
+
+    def _new_estimator(self, ctx: RobotContext) -> Any:
+        return ArcCounter(self.params.decisions, self.left, self.right, self.roles)
+
+    def _rows(self, nbs: tuple[int, ...]) -> list[np.ndarray]:
+        lft = np.asarray(self._nb_p[self.left], dtype=float)
+        rgt = np.asarray(self._nb_p[self.right], dtype=float)
+        if self.roles:
+            return [rules.shift_left(lft), rules.shift_right(rgt)]
+        return [lft, rgt]
+
+    def _agrees(self, j: int) -> bool:
+        n, other = self.params.decisions, self._nb_group[j].decision
+        if j == self.left:
+            return loop_consistent(other, self.decision, n, self.roles)
+        return loop_consistent(self.decision, other, n, self.roles)
+
+    def _key(self, j: int) -> int:
+        n, dec = self.params.decisions, self._nb_group[j].decision
+        if not self.roles:
+            return dec
+        order = self.order - 1 if j == self.left else self.order + 1
+        return (dec - order) % n  # the neighbour's arc offset
+
+    def _weights(self, nbs: tuple[int, ...]) -> list[float]:
+        w = [float(self._nb_group[j].size) for j in nbs]
+        if self.params.tie_break:
+            return rules.loop_tie_break(w, [self._key(j) for j in nbs])
+        return w
+
+    def _wave_value(self) -> int:
+        if self.roles:
+            return (self.decision - self.order) % self.params.decisions
+        return self.decision
+
+
+def place_loop(n: int, spacing: float = 0.52, comm_range: float = 0.65) -> Any:
+    """Robots on a circle with neighbour spacing ``spacing``: only loop neighbours in range."""
+    radius = spacing / (2 * math.sin(math.pi / n))
+    ring = nx.cycle_graph(n)
+    for i in range(n):
+        a = 2 * math.pi * i / n
+        ring.nodes[i]["pos"] = (radius * math.cos(a), radius * math.sin(a))
+    return place_graph(ring, comm_range=comm_range)
+
+
+def run_loop_sim(
+    n: int,
+    *,
+    roles: bool = True,
+    decisions: int = 11,
+    seed: int = 0,
+    ring: Sequence[int] | None = None,
+    params: ConsensusParams | None = None,
+    config: SwarmConfig | None = None,
+    initial: np.ndarray | None = None,
+    until: float = 600.0,
+) -> tuple[dict[str, Any], Any, Any]:
+    """Run loop decision making or role assignment.
+
+    Parameters
+    ----------
+    n : int
+        Robots on the loop (>= 3).
+    ring : sequence of int, optional
+        Robot ids in loop order (default 0..n-1); position k of the circle holds ``ring[k]``.
+    """
+    from swarm_des.simulation import Simulation
+
+    if n < 3:
+        raise ValueError(f"n: a loop needs at least 3 robots, got {n}")
+    order = list(range(n)) if ring is None else [int(x) for x in ring]
+    if sorted(order) != list(range(n)):
+        raise ValueError("ring: must be a permutation of 0..n-1")
+    d = n if roles else decisions
+    prm = replace(params or ConsensusParams(decisions=d), decisions=d)
+    placement = place_loop(n)
+    positions = np.empty((n, 2))
+    position_of = {rid: k for k, rid in enumerate(order)}
+    for rid, k in position_of.items():
+        positions[rid] = placement.positions[k]
+    cfg = config if config is not None else consensus_config(placement)
+
+    def factory(i: int) -> LoopRobot:
+        k = position_of[i]
+        row = None if initial is None else initial[i]
+        return LoopRobot(prm, order[(k - 1) % n], order[(k + 1) % n], k, roles, row)
+
+    sim = Simulation(cfg, factory, seed=seed, positions=positions)
+    start = time.perf_counter()
+    result = sim.run(until=until, stop_when=lambda s: all(r.committed >= 0 for r in s.protocols))
+    wall = time.perf_counter() - start
+    robots = sim.protocols
+    done = all(r.committed >= 0 for r in robots)
+    values = {r.committed for r in robots}
+    final = [r.role for r in robots] if roles else [r.committed for r in robots]
+    commit_time = max(r.commit_time for r in robots) if done else math.nan
+    summary = {
+        "robots": n,
+        "roles": roles,
+        "seed": seed,
+        "agreement": bool(done and len(values) == 1),
+        "bijection": bool(done and sorted(final) == list(range(n))) if roles else None,
+        "final": final,
+        "commit_time": None if math.isnan(commit_time) else float(commit_time),
+        "periods": None if math.isnan(commit_time) else float(commit_time / cfg.control_period),
+        "messages_sent": result.metrics["messages_sent"],
+        "stop_reason": result.stop_reason,
+        "wall_s": round(wall, 6),
+    }
+    return summary, sim, result
