@@ -142,6 +142,7 @@ def run_mission(
     until: float = 3000.0,
     progress: Callable[[float, float], None] | None = None,
     mission: str = "full",
+    observers: Sequence[Any] = (),
 ) -> MissionOutcome:
     """Run the ``full`` mission with the given shape options (all of ``N`` nodes).
 
@@ -158,6 +159,10 @@ def run_mission(
         Fraction of aggregation seed robots (the reference's 10 %).
     until : float
         Simulated-time cap.
+    mission : {"full", "loop-first"}
+        Which stages (when ``plan`` is not given).
+    observers : sequence of Observer
+        Extra observers of the run (e.g. a benchmark's wall clock).
     """
     n = shapes[0].n
     if config is None:
@@ -170,7 +175,7 @@ def run_mission(
             stages=FULL if mission == "full" else LOOP_FIRST,
             seeds=choose_seeds(n, seed_fraction, seed),
         )
-    sim = Simulation(config, mission_factory(plan), seed=seed)
+    sim = Simulation(config, mission_factory(plan), seed=seed, observers=observers)
     watch = MissionWatch(plan)
     result = sim.run(until=until, stop_when=watch, progress=progress)
     return summarise(sim, plan, watch, result, mission)
