@@ -11,6 +11,7 @@ Usage: python bench/consensus.py [--seeds 10] [--networks 30-1,100-1,500-1] [--d
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -29,9 +30,11 @@ def main() -> None:
     args = ap.parse_args()
     head = (
         f"{'net':>6} {'d':>3} | {'async per med':>13} {'max':>6} {'msgs med':>9} "
-        f"{'wall med':>8} {'max':>6} {'agree':>5} | {'lock it med':>11} {'max':>4} "
+        f"{'wall med':>8} {'max':>6} {'cpu med':>7} {'agree':>5} | {'lock it med':>11} {'max':>4} "
         f"{'wall med':>8} | {'ratio':>5}"
     )
+    print(f"load average at start: {os.getloadavg()[0]:.2f} (wall seconds suffer from load; cpu is")
+    print("this process's CPU time for the async run)")
     print(head)
     print("-" * len(head))
     for name in args.networks.split(","):
@@ -44,13 +47,14 @@ def main() -> None:
 
 
 def _row(placement, graph, n: int, d: int, seeds: int) -> str:
-    periods, msgs, walls, agreed, iters, lwalls = [], [], [], 0, [], []
+    periods, msgs, walls, cpus, agreed, iters, lwalls = [], [], [], [], 0, [], []
     for seed in range(seeds):
         initial = rules.initial_preferences(legacy_rng(seed), n, d)
         t = time.perf_counter()
         out = run_consensus(graph, d, preferences=initial)
         lwalls.append(time.perf_counter() - t)
         iters.append(out.steps)
+        cpu = time.process_time()
         summary, *_ = run_consensus_sim(
             placement, ConsensusParams(decisions=d), seed=seed, initial=initial, until=600.0
         )
@@ -58,10 +62,12 @@ def _row(placement, graph, n: int, d: int, seeds: int) -> str:
         periods.append(summary["periods"] if summary["periods"] is not None else float("inf"))
         msgs.append(summary["messages_sent"])
         walls.append(summary["wall_s"])
+        cpus.append(time.process_time() - cpu)
     med = statistics.median
     return (
         f"{med(periods):>13.1f} {max(periods):>6.1f} {med(msgs):>9.0f} {med(walls):>8.2f} "
-        f"{max(walls):>6.2f} {agreed:>2}/{seeds:<2} | {med(iters):>11.1f} {max(iters):>4} "
+        f"{max(walls):>6.2f} {med(cpus):>7.2f} {agreed:>2}/{seeds:<2} | {med(iters):>11.1f} "
+        f"{max(iters):>4} "
         f"{med(lwalls):>8.3f} | {med(periods) / max(med(iters), 1):>5.2f}"
     )
 

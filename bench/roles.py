@@ -12,6 +12,7 @@ Usage: python bench/roles.py [--seeds 10] [--networks 30-1,100-1,500-1] [--loss 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -31,10 +32,10 @@ def main() -> None:
     args = ap.parse_args()
     head = (
         f"{'net':>6} | {'async per med':>13} {'max':>6} {'msgs med':>9} {'copies med':>10} "
-        f"{'wall med':>8} {'max':>6} {'ok':>5} | {'lock rnd med':>12} {'max':>4} "
+        f"{'wall med':>8} {'max':>6} {'cpu med':>7} {'ok':>5} | {'lock rnd med':>12} {'max':>4} "
         f"{'transm med':>10} {'wall med':>8}"
     )
-    print(f"loss = {args.loss}")
+    print(f"loss = {args.loss}; load average at start: {os.getloadavg()[0]:.2f}")
     print(head)
     print("-" * len(head))
     med = statistics.median
@@ -44,6 +45,7 @@ def main() -> None:
         graph = net.to_graph()
         cfg = consensus_config(placement, radio=RadioConfig(loss=args.loss))
         per, msgs, copies, walls, ok, rounds, trans, lwalls = [], [], [], [], 0, [], [], []
+        cpus = []
         for seed in range(args.seeds):
             pref = legacy_rng(seed).random((net.size, net.size))
             t = time.perf_counter()
@@ -51,15 +53,18 @@ def main() -> None:
             lwalls.append(time.perf_counter() - t)
             rounds.append(ref.rounds)
             trans.append(ref.transmissions)
+            cpu = time.process_time()
             s, *_ = run_roles_sim(placement, RolesParams(), seed=seed, config=cfg, preferences=pref)
             ok += s["bijection"] and s["views_consistent"] and s["finished"]
             per.append(s["periods"] if s["periods"] is not None else float("inf"))
             msgs.append(s["messages_sent"])
             copies.append(s["message_copies"])
             walls.append(s["wall_s"])
+            cpus.append(time.process_time() - cpu)
         print(
             f"{name:>6} | {med(per):>13.1f} {max(per):>6.1f} {med(msgs):>9.0f} "
-            f"{med(copies):>10.0f} {med(walls):>8.2f} {max(walls):>6.2f} {ok:>2}/{args.seeds:<2} | "
+            f"{med(copies):>10.0f} {med(walls):>8.2f} {max(walls):>6.2f} {med(cpus):>7.2f} "
+            f"{ok:>2}/{args.seeds:<2} | "
             f"{med(rounds):>12.1f} {max(rounds):>4} {med(trans):>10.0f} {med(lwalls):>8.3f}",
             flush=True,
         )
