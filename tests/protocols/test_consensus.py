@@ -142,3 +142,15 @@ def test_disagreeing_branch_weights_by_group_size():
     robot.on_message(ctx, 1, msg)
     assert robot.decision == 1  # pulled to the bigger group's decision
     assert not robot.settled
+
+
+def test_partition_delays_but_never_breaks_agreement():
+    from swarm_des.config import FaultConfig, Partition
+
+    pl = place_network(load_network("30-1"))
+    half = tuple(range(15))
+    faults = FaultConfig(partitions=(Partition(robots=half, start=0.0, end=2.0),))
+    cfg = consensus_config(pl, faults=faults)
+    summary, *_ = run_consensus_sim(pl, ConsensusParams(decisions=3), seed=4, config=cfg)
+    _check(summary, 30)
+    assert summary["commit_time"] >= 2.0  # nobody can know the others agree before it heals

@@ -96,3 +96,13 @@ def test_property_roles_end_in_a_bijection(size, geometric, seed, latency, loss,
         pl, RolesParams(), seed=seed, config=consensus_config(pl, radio=radio), until=CAP
     )
     _ok(summary)
+
+
+def test_partition_delays_but_never_breaks_the_bijection(pl30):
+    from swarm_des.config import FaultConfig, Partition
+
+    faults = FaultConfig(partitions=(Partition(robots=tuple(range(15)), start=0.0, end=2.0),))
+    cfg = consensus_config(pl30, faults=faults, radio=RadioConfig(loss=0.05))
+    summary, *_ = run_roles_sim(pl30, RolesParams(), seed=3, config=cfg)
+    _ok(summary)
+    assert summary["final_time"] >= 2.0
