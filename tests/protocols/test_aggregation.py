@@ -151,28 +151,25 @@ def test_cli_rejects_a_bad_seed_fraction(capsys):
     assert "--seed-fraction: must be in [0, 1]" in capsys.readouterr().err
 
 
-SWEEP_SEEDS = range(20)
+# The full acceptance sweep (20 seeds x 3 formations x 2 radios) is
+# bench/aggregation_acceptance.py; the slow tests run the network's 20 seeds under both
+# radios and a smaller sample of the line and the loop, to stay within CI's budget.
+SWEEP = [
+    ("network", "nominal", range(20)),
+    ("network", "lossy", range(100, 120)),
+    ("line", "nominal", range(20, 25)),
+    ("line", "lossy", range(120, 125)),
+    ("loop", "nominal", range(40, 45)),
+    ("loop", "lossy", range(140, 145)),
+]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("formation", ["network", "line", "loop"])
-def test_acceptance_sweep_nominal(formation):
-    for seed in SWEEP_SEEDS:
+@pytest.mark.parametrize(("formation", "radio", "seeds"), SWEEP)
+def test_acceptance_sweep(formation, radio, seeds):
+    cfg = config(radio=LOSSY) if radio == "lossy" else config()
+    for seed in seeds:
         run = run_aggregation(
-            config(), AggregationParams(formation=formation), seed=seed, until=CAP, keep_trace=False
-        )
-        check_run(run, formation)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("formation", ["network", "line", "loop"])
-def test_acceptance_sweep_lossy(formation):
-    for seed in range(100, 108):
-        run = run_aggregation(
-            config(radio=LOSSY),
-            AggregationParams(formation=formation),
-            seed=seed,
-            until=CAP,
-            keep_trace=False,
+            cfg, AggregationParams(formation=formation), seed=seed, until=CAP, keep_trace=False
         )
         check_run(run, formation)

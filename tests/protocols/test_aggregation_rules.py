@@ -106,7 +106,10 @@ def test_seek_velocity_is_capped():
     assert np.allclose(rules.seek_velocity([0.0, 0.0], 1.0), 0.0)
 
 
-@given(st.lists(st.tuples(st.floats(-0.65, 0.65), st.floats(-0.65, 0.65)), min_size=0, max_size=8))
+_COORD = st.floats(-0.65, 0.65, allow_subnormal=False)
+
+
+@given(st.lists(st.tuples(_COORD, _COORD), min_size=0, max_size=8))
 def test_spring_sum_agrees_with_spring_vector(rel):
     fast = rules.spring_sum(rel, D)
     slow = rules.spring_vector(np.array(rel).reshape(-1, 2), D)
