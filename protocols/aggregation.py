@@ -175,6 +175,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         self.detected_at: float | None = None
         self.groups_founded = 0
         self.disbands_started = 0
+        self.disbanded: list[int] = []  # groups whose disband I started (observer counts)
         self.notified: dict[int, float] = {}
         self.polling = False
         self.last_heard = -math.inf
@@ -402,6 +403,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
     def _disband(self, ctx: Any, winner: int, size_winner: int) -> None:
         """Start the disband flood of my own group and go dormant."""
         self.disbands_started += 1
+        self.disbanded.append(self.gid)
         ctx.record("disband", gid=self.gid, winner=winner, size=self.size_estimate)
         self.dead[self.gid] = ctx.now
         ctx.broadcast(Disband(self.gid, winner, size_winner, self.size_estimate))

@@ -154,7 +154,6 @@ def run_aggregation(
     g = group_graph(sim)
     final = is_aggregated(sim, params.formation)
     protos = sim.protocols
-    counts = sim.counters
     sent = result.metrics.get("messages_sent", 0)
     summary: dict[str, Any] = {
         "robots": config.robots,
@@ -167,7 +166,7 @@ def run_aggregation(
         "detected_time": watch.detected_at,
         "all_detected_time": watch.all_detected_at,
         "groups_formed": int(sum(p.groups_founded for p in protos)),
-        "disbands": int(sum(p.disbands_started for p in protos)),
+        "disbands": len({g for p in protos for g in p.disbanded}),  # groups, not floods
         "messages_sent": int(sent),
         "shape_ok": shape_ok(g, params.formation) if g.number_of_nodes() else False,
         "belief_conflicts": belief_conflicts(sim),
@@ -178,7 +177,6 @@ def run_aggregation(
         "wall_s": result.wall_s,
         "stop_reason": result.stop_reason,
     }
-    del counts
     for key in ("aggregation_time", "detected_time", "all_detected_time"):
         v = summary[key]
         summary[key] = None if v is None or not math.isfinite(v) else round(float(v), 6)
