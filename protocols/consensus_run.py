@@ -33,15 +33,23 @@ def consensus_config(placement: Placement, **overrides: Any) -> SwarmConfig:
 
 
 class AgreementWatch(Observer):
-    """Exact time of first global agreement, from the robots' state-change events."""
+    """Exact time of first global agreement, from the robots' state-change events, and an
+    exact check, at every commit event, that no robot's argmax differs from the commit."""
 
     def __init__(self, robots: int) -> None:
         self.decision: dict[int, int] = {}
         self.count: dict[int, int] = {}
         self.robots = robots
         self.first = math.nan
+        self.early_commit = False
 
     def on_event(self, sim: Simulation, event: TraceEvent) -> None:
+        if event.kind == "commit":
+            # exact check at the instant of every commit: nobody's argmax may differ
+            decision = event.get("decision")
+            if any(r.decision != decision for r in sim.protocols):
+                self.early_commit = True
+            return
         if event.kind != "state" or not math.isnan(self.first):
             return
         label = str(event.get("state"))
@@ -94,8 +102,12 @@ def run_consensus_sim(
     stubborn: dict[int, tuple[int, int]] | None = None,
     until: float = 600.0,
     progress: Callable[[float, float], None] | None = None,
+    robot_type: type[ConsensusRobot] = ConsensusRobot,
 ) -> tuple[dict[str, Any], Simulation, Any, ConsensusMetrics]:
     """Run the free-running consensus on a placed network.
+
+    ``robot_type`` replaces the robot class (tests inject broken variants to show the
+    observer catches them).
 
     Returns
     -------
@@ -110,7 +122,7 @@ def run_consensus_sim(
 
     def factory(i: int) -> ConsensusRobot:
         row = None if initial is None else initial[i]
-        return ConsensusRobot(params, row, stub.get(i))
+        return robot_type(params, row, stub.get(i))
 
     watch = AgreementWatch(cfg.robots)
     sim = Simulation(cfg, factory, seed=seed, positions=placement.positions, observers=(watch,))
@@ -139,7 +151,7 @@ def run_consensus_sim(
         "first_agreement_time": _num(metrics.first_agreement_time),
         "commit_time": _num(commit_time),
         "periods": _num(commit_time / cfg.control_period),
-        "early_commit": metrics.early_commit,
+        "early_commit": metrics.early_commit or watch.early_commit,
         "messages_sent": result.metrics["messages_sent"],
         "messages_by_kind": result.metrics["messages"],
         "updates": sum(r.updates for r in robots),

@@ -154,3 +154,22 @@ def test_partition_delays_but_never_breaks_agreement():
     summary, *_ = run_consensus_sim(pl, ConsensusParams(decisions=3), seed=4, config=cfg)
     _check(summary, 30)
     assert summary["commit_time"] >= 2.0  # nobody can know the others agree before it heals
+
+
+class _HastyRobot(ConsensusRobot):
+    """Broken on purpose: votes yes without checking or freezing its argmax."""
+
+    def _vote(self, ctx, k, decision):
+        return True
+
+    def _maybe_start_wave(self, ctx):
+        if ctx.id == 0 and not self.wave.active and self.committed < 0:
+            self.wave.start(ctx, self.wave.k + 1, self.decision)
+
+
+def test_observer_catches_a_protocol_that_commits_early():
+    pl = place_network(load_network("30-1"))
+    summary, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=30), seed=0, robot_type=_HastyRobot, until=20.0
+    )
+    assert summary["early_commit"] or not summary["agreement"]
