@@ -188,6 +188,8 @@ class LoopFormationParams:
         (a deviation: the reference lets climbing and loop robots leave the world).
     wander : float
         Mean seconds between random changes of heading of a free robot.
+    poll : float
+        Dormant and free robots act every this many seconds instead of every tick.
     """
 
     spacing: float = 0.52
@@ -205,6 +207,7 @@ class LoopFormationParams:
     count_every: float = 1.0
     wall_gain: float = 2.0
     wander: float = 5.0
+    poll: float = 0.15
 
 
 @dataclass(slots=True)
@@ -276,6 +279,15 @@ class LoopFormer:
     def _set(self, ctx: RobotContext, state: str) -> None:
         self.state = state
         ctx.set_state(f"loop:{state}")
+        if state in ("dormant", "free"):
+            # Straight movers only look around now and then: polling instead of ticking
+            # keeps a swarm of wanderers cheap (they move less than 0.2 between looks).
+            ctx.pause_ticks()
+            if not ctx.has_timer("loop:poll"):
+                ctx.set_timer("loop:poll", self.params.poll)
+        else:
+            ctx.cancel_timer("loop:poll")
+            ctx.resume_ticks()
 
     def _drive(self, ctx: RobotContext, angle: float) -> None:
         self.heading = (math.cos(angle), math.sin(angle))
@@ -318,6 +330,12 @@ class LoopFormer:
 
     def timer(self, ctx: RobotContext, name: str, data: Any) -> bool:
         """Handle this stage's timers; return whether ``name`` was one of them."""
+        if name == "loop:poll":
+            if self.state in ("dormant", "free"):
+                self.tick(ctx)
+                if self.state in ("dormant", "free"):
+                    ctx.set_timer("loop:poll", self.params.poll)
+            return True
         if name == "loop:wake":
             if self.state == "dormant":
                 self._set(ctx, "free")
@@ -410,7 +428,7 @@ class LoopFormer:
             self._set(ctx, "climbing")
             self._tick_climbing(ctx)
             return
-        if ctx.rng.random() < ctx.config.control_period / self.params.wander:
+        if ctx.rng.random() < self.params.poll / self.params.wander:
             # A new random heading now and then: between walls a straight run can settle on
             # a periodic path that never meets the loop (the reference's anti-perpendicular
             # wall deviation serves the same end).
