@@ -58,6 +58,7 @@ __all__ = [
     "LoopFormationProtocol",
     "LoopFormer",
     "PairAck",
+    "PairCancel",
     "PairNack",
     "PairReq",
     "SetLeft",
@@ -96,6 +97,11 @@ class PairAck:
 @dataclass(frozen=True, slots=True)
 class PairNack:
     """The robot is not free."""
+
+
+@dataclass(frozen=True, slots=True)
+class PairCancel:
+    """The founder paired with another robot meanwhile: the acker is free again."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,6 +148,7 @@ _MESSAGES = (
     PairReq,
     PairAck,
     PairNack,
+    PairCancel,
     InsertReq,
     InsertAck,
     InsertNack,
@@ -190,6 +197,9 @@ class LoopFormationParams:
         Mean seconds between random changes of heading of a free robot.
     poll : float
         Dormant and free robots act every this many seconds instead of every tick.
+    lost_pair : float
+        A member of a 2-robot loop that has not sensed its partner for this long leaves it
+        (spec 11.5.5: lost robots).
     """
 
     spacing: float = 0.52
@@ -208,6 +218,7 @@ class LoopFormationParams:
     wall_gain: float = 2.0
     wander: float = 5.0
     poll: float = 0.15
+    lost_pair: float = 5.0
 
 
 @dataclass(slots=True)
@@ -263,6 +274,7 @@ class LoopFormer:
         self._last_rel: dict[int, tuple[float, float]] = {}
         self.formed_at: float | None = None
         self._wave_out: float | None = None  # when the outstanding counting wave started
+        self._seen_partner = 0.0  # last time both loop neighbours were sensed
         self._wave_limit = 2.0 + 0.1 * robots
 
     @property
@@ -299,6 +311,7 @@ class LoopFormer:
         self.left, self.right, self.right_role = left, right, right_role
         self.members = members | (1 << ctx.id) | (1 << left) | (1 << right)
         self.request = self.pair = None
+        self._seen_partner = ctx.now
         self._set(ctx, "on-loop")
         ctx.link(left)
         ctx.link(right)
@@ -379,6 +392,11 @@ class LoopFormer:
         elif isinstance(msg, PairAck):
             if self.founder and self.state == "free":
                 self._join(ctx, sender, sender, msg.role, 0)
+            elif self.founder and sender not in (self.left, self.right):
+                # asked two robots in turn and both said yes: we kept the first (spec 11.5.2)
+                ctx.send(sender, PairCancel())
+        elif isinstance(msg, PairCancel):
+            self._unpair(ctx, sender)
         elif isinstance(msg, PairNack):
             self.refused[sender] = ctx.now + 1.0
             if self.pair is not None and self.pair[0] == sender:
@@ -518,12 +536,30 @@ class LoopFormer:
             ctx.send(msg.right, SetLeft(ctx.id, sender))
             ctx.set_timer("loop:setleft", self.params.rto)
 
+    def _unpair(self, ctx: RobotContext, partner: int) -> None:
+        """Leave a 2-robot loop with ``partner`` and wander again."""
+        if self.state != "on-loop" or not (self.left == self.right == partner):
+            return
+        if self.inserted or self.set_left is not None:
+            return  # someone already climbed in: the loop is real
+        ctx.unlink(partner)
+        ctx.record("loop_unpair", partner=partner)
+        self.left = self.right = self.right_role = -1
+        self.members = 0
+        self._set(ctx, "free")
+        self._drive(ctx, float(ctx.rng.uniform(-math.pi, math.pi)))
+
     # -- on the loop ----------------------------------------------------------------------
     def _beacon(self, ctx: RobotContext) -> None:
         ctx.broadcast(LoopBeacon(self.role, self.left, self.right, self.right_role, self.members))
 
     def _on_beacon(self, ctx: RobotContext, sender: int, msg: LoopBeacon) -> None:
         self.seen[sender] = _Seen(ctx.now, msg)
+        if self.founder and msg.left == msg.right == ctx.id:
+            if self.state == "free":  # its beacon overtook its PairAck
+                self._join(ctx, sender, sender, msg.role, 0)
+            elif self.state == "on-loop" and sender not in (self.left, self.right):
+                ctx.send(sender, PairCancel())  # it thinks it pairs with us: cancel was lost
         if self.state == "on-loop":
             self.members |= msg.members
 
@@ -540,12 +576,16 @@ class LoopFormer:
         if self.left not in sensed or self.right not in sensed:
             # a neighbour out of range: head for the midpoint last shared with it
             missing = self.left if self.left not in sensed else self.right
+            if self.left == self.right and ctx.now - self._seen_partner > p.lost_pair:
+                self._unpair(ctx, missing)  # a lone pair member: the pair is gone
+                return
             x, y = self._last_rel.get(missing, (0.0, 0.0))
             vx, vy, x, y = seek_remembered(x, y, ctx.config.speed, ctx.config.control_period)
             self._last_rel[missing] = (x, y)
             ctx.set_velocity(vx, vy)
             return
         lx, ly = sensed[self.left]
+        self._seen_partner = ctx.now
         if self.left == self.right:  # 2-robot loop: hold the spacing, dead zone 0.1
             d = math.hypot(lx, ly)
             if abs(d - p.spacing) < p.dead_zone:

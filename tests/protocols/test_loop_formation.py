@@ -11,6 +11,7 @@ from protocols.loop_formation import (
     LoopBeacon,
     LoopFormer,
     PairAck,
+    PairCancel,
     PairNack,
     PairReq,
     SetLeft,
@@ -204,3 +205,37 @@ def test_time_cap_reports_failure() -> None:
 @pytest.mark.parametrize("seed", range(2, 7))
 def test_ordered_loop_n30_seeds(seed: int) -> None:
     assert run_loop_formation(30, seed=seed).completed
+
+
+def test_second_pair_ack_is_cancelled() -> None:
+    # the founder asked robot 9, then robot 3 (9 seemed gone); both accepted
+    fctx = FakeContext(id=4)
+    founder = LoopFormer(0, N)
+    founder.start(fctx)
+    founder.timer(fctx, "loop:wake", None)
+    founder.message(fctx, 3, PairAck(12))
+    assert (founder.left, founder.right) == (3, 3)
+    fctx.clear()
+    founder.message(fctx, 9, PairAck(17))
+    assert fctx.sent == [(9, PairCancel())] and founder.right == 3
+    # robot 9 goes back to wandering
+    pctx = FakeContext(id=9)
+    partner = LoopFormer(17, N)
+    partner.start(pctx)
+    partner.timer(pctx, "loop:wake", None)
+    partner.message(pctx, 4, PairReq(0))
+    assert partner.state == "on-loop"
+    partner.message(pctx, 4, PairCancel())
+    assert partner.state == "free" and partner.left == partner.right == -1
+    # had the cancel been lost, its beacon makes the founder repeat it
+    fctx.clear()
+    founder.message(fctx, 9, LoopBeacon(17, 4, 4, 0, 0))
+    assert fctx.sent == [(9, PairCancel())]
+
+
+def test_lone_pair_member_leaves() -> None:
+    ctx = FakeContext(id=9)
+    stage = on_loop(17, 4, 4, 0, ctx)
+    ctx.now = 10.0
+    stage.tick(ctx)  # partner not sensed for 10 s > lost_pair
+    assert stage.state == "free"
