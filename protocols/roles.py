@@ -113,9 +113,14 @@ class ClaimBatch:
 
 @dataclass(frozen=True, slots=True)
 class SeqDigest:
-    """The sequence number the sender holds for every source (-1 = none)."""
+    """The sequence number the sender holds for every source (-1 = none), as the immutable
+    bytes of an int64 array."""
 
-    seqs: tuple[int, ...]
+    data: bytes
+
+    def seqs(self) -> np.ndarray:
+        """The sequence numbers as an array."""
+        return np.frombuffer(self.data, dtype=np.int64)
 
 
 @dataclass(frozen=True, slots=True)
@@ -343,13 +348,13 @@ class RolesRobot(Protocol):
             return
         self._ticks += 1
         if self.params.gossip and self._ticks % self.params.gossip == 0:
-            ctx.broadcast(SeqDigest(tuple(self.seq.tolist())))
+            ctx.broadcast(SeqDigest(self.seq.tobytes()))
         self._maybe_start_wave(ctx)
 
     def _on_digest(self, ctx: RobotContext, sender: int, msg: SeqDigest) -> None:
         if self.params.reference:
             return
-        theirs = np.asarray(msg.seqs)
+        theirs = msg.seqs()
         newer = np.flatnonzero(self.seq > theirs)
         if len(newer):
             ctx.send(sender, self._batch(newer))
