@@ -48,7 +48,15 @@ from protocols.roles import RolesParams, RolesRobot
 from protocols.stage import StageProtocol
 from swarm_des.robot import RobotContext
 
-__all__ = ["FULL", "LOOP_FIRST", "Advance", "MissionPlan", "MissionRobot", "StageContext"]
+__all__ = [
+    "FULL",
+    "LOOP_FIRST",
+    "Advance",
+    "cycle_stages",
+    "MissionPlan",
+    "MissionRobot",
+    "StageContext",
+]
 
 #: Stage names of the ``full`` mission, in order.
 FULL = ("aggregate", "decide", "roles", "loop", "reshape")
@@ -59,6 +67,19 @@ _ADVANCED = frozenset({"aggregate", "aggregate-loop", "decide", "roles"})
 #: Stages that end with a wave around the loop, whose tokens a robot acknowledges even after
 #: it has moved on.
 _WAVE_ENDED = frozenset({"loop", "ring-roles", "reshape"})
+
+
+def cycle_stages(stages: Sequence[str], cycles: int) -> tuple[str, ...]:
+    """The stages repeated ``cycles`` times; cycle k > 1 names them ``NAME@k``.
+
+    Examples
+    --------
+    >>> cycle_stages(("aggregate", "decide"), 2)
+    ('aggregate', 'decide', 'aggregate@2', 'decide@2')
+    """
+    if cycles < 1:
+        raise ValueError(f"cycles: must be >= 1; got {cycles}")
+    return tuple(stages) + tuple(f"{s}@{c}" for c in range(2, cycles + 1) for s in stages)
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,7 +93,8 @@ class Advance:
 def _envelope(name: str) -> type:
     # One envelope class per stage, so the radio's per-kind counters still say which stage
     # the traffic belongs to.
-    return make_dataclass(f"{name.capitalize()}Msg", [("msg", Any)], frozen=True, slots=True)
+    label = "".join(part.capitalize() for part in name.replace("@", "-").split("-"))
+    return make_dataclass(f"{label}Msg", [("msg", Any)], frozen=True, slots=True)
 
 
 @dataclass(frozen=True)
@@ -252,8 +274,13 @@ class MissionRobot(Protocol):
     # -- stage objects --------------------------------------------------------------------
     @property
     def stage(self) -> str:
-        """Name of the current stage (``"over"`` at the end)."""
+        """Name of the current stage (``"over"`` at the end); ``NAME@k`` in cycle k > 1."""
         return self.plan.stages[self.index] if 0 <= self.index < len(self.plan.stages) else "over"
+
+    @property
+    def kind(self) -> str:
+        """The current stage without its cycle suffix."""
+        return self.stage.partition("@")[0]
 
     def _make(self, name: str) -> Any:
         p = self.plan
@@ -288,7 +315,7 @@ class MissionRobot(Protocol):
 
     def _complete(self) -> bool:
         """The current stage's own completion rule (what the robot itself knows)."""
-        name, inner = self.stage, self.inner
+        name, inner = self.kind, self.inner
         if name in ("aggregate", "aggregate-loop"):
             return inner.detected_at is not None
         if name == "decide":
@@ -299,7 +326,7 @@ class MissionRobot(Protocol):
 
     def _harvest(self, ctx: RobotContext) -> None:
         """Take what the finished stage taught the robot."""
-        name, inner = self.stage, self.inner
+        name, inner = self.kind, self.inner
         if name == "decide" and inner.committed >= 0:
             self.decision = int(inner.committed)
         elif name == "roles" and inner.role is not None:
@@ -310,7 +337,7 @@ class MissionRobot(Protocol):
     # -- transitions ----------------------------------------------------------------------
     def _enter(self, ctx: RobotContext, index: int) -> None:
         if self.sctx is not None:
-            waves = self.stage in _WAVE_ENDED
+            waves = self.kind in _WAVE_ENDED
             self.sctx.close(acks_only=waves)
             self.prev = (self.index, self.inner, self.sctx) if waves else None
             ctx.set_velocity(0.0, 0.0)
@@ -326,10 +353,18 @@ class MissionRobot(Protocol):
             ctx.pause_ticks()
             return
         ctx.record("stage_start", stage=self.stage, index=index, decision=self.decision)
-        self.inner = self._make(self.stage)
+        if self.kind in ("aggregate", "aggregate-loop"):
+            # a new cycle: the swarm restarts from where it is, knowing nothing yet
+            self.decision = self.role = self.left = self.right = -1
+        self.inner = self._make(self.kind)
         self.sctx = StageContext(ctx, index, self.wraps[index])
         ctx.resume_ticks()
-        if self.stage == "decide":
+        if self.kind in ("aggregate", "aggregate-loop"):
+            # as at the start: a random heading while dormant for a random time
+            self.inner.on_init(self.sctx)
+            lo, hi = ctx.config.dormant
+            ctx.set_timer("mission:wake", float(ctx.rng.uniform(lo, hi)) if hi > lo else lo)
+        elif self.kind == "decide":
             # stand still until the whole swarm has stopped, then sense the network once
             ctx.set_timer("mission:settle", self.plan.settle)
         else:
@@ -347,7 +382,7 @@ class MissionRobot(Protocol):
     def _finish_stage(self, ctx: RobotContext) -> None:
         self._harvest(ctx)
         nxt = self.index + 1
-        if self.stage in _ADVANCED:
+        if self.kind in _ADVANCED:
             ctx.broadcast(Advance(nxt, self.decision))
         self._enter(ctx, nxt)
 
@@ -382,7 +417,7 @@ class MissionRobot(Protocol):
     def on_init(self, ctx: RobotContext) -> None:
         self.index = 0
         ctx.record("stage_start", stage=self.stage, index=0, decision=-1)
-        self.inner = self._make(self.stage)
+        self.inner = self._make(self.kind)
         self.sctx = StageContext(ctx, 0, self.wraps[0])
         init = getattr(self.inner, "on_init", None)
         if init is not None:
@@ -400,7 +435,11 @@ class MissionRobot(Protocol):
 
     def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
         if name == "mission:settle":
-            if self.stage == "decide" and not self.started:
+            if self.kind == "decide" and not self.started:
+                self._start_inner(ctx)
+            return
+        if name == "mission:wake":
+            if self.kind in ("aggregate", "aggregate-loop") and not self.started:
                 self._start_inner(ctx)
             return
         head, _, rest = name.partition(":")
@@ -444,20 +483,22 @@ class MissionRobot(Protocol):
     def _last_advance_stage(self) -> int:
         # only the first three transitions travel by Advance; later stages have their own waves
         stages = self.plan.stages
-        last = max((k + 1 for k, s in enumerate(stages) if s in _ADVANCED), default=0)
+        last = max(
+            (k + 1 for k, s in enumerate(stages) if s.partition("@")[0] in _ADVANCED), default=0
+        )
         return last
 
     def _on_advance(self, ctx: RobotContext, msg: Advance) -> None:
         while self.index < msg.stage and not self.finished:
-            if self.stage not in _ADVANCED:
+            if self.kind not in _ADVANCED:
                 return  # loop and reshape transitions come with their own waves
-            if self.stage == "decide" and msg.decision >= 0:
+            if self.kind == "decide" and msg.decision >= 0:
                 self.decision = msg.decision
                 self._enter(ctx, self.index + 1)
                 ctx.broadcast(Advance(self.index, self.decision))
                 continue
             self._harvest(ctx)
-            if self.stage == "roles" and self.role < 0:
+            if self.kind == "roles" and self.role < 0:
                 return  # cannot follow without a role (not expected: views are final)
             nxt = self.index + 1
             self._enter(ctx, nxt)

@@ -207,6 +207,9 @@ class FullScenario(Scenario):
             help="fraction of aggregation seed robots (default 0.1)",
         )
         parser.add_argument(
+            "--cycles", type=int, default=1, help="repeat the mission this many times (default 1)"
+        )
+        parser.add_argument(
             "--until", type=float, default=3000.0, help="simulated-time cap (default 3000 s)"
         )
         parser.add_argument(
@@ -224,6 +227,8 @@ class FullScenario(Scenario):
             raise ConfigError(f"--robots: a loop needs >= 3 robots; got {robots}")
         if not 0.0 <= args.seed_fraction <= 1.0:
             raise ConfigError(f"--seed-fraction: must be in [0, 1]; got {args.seed_fraction}")
+        if args.cycles < 1:
+            raise ConfigError(f"--cycles: must be >= 1; got {args.cycles}")
         shapes = _shape_options(args.shapes, robots, args.resample)
         snap = args.snapshot_interval
         if snap is None and env.out is not None:
@@ -238,6 +243,7 @@ class FullScenario(Scenario):
             until=args.until,
             progress=env.progress,
             mission=self.mission,
+            cycles=args.cycles,
         )
         m = out.result.metrics
         summary = {

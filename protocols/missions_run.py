@@ -17,6 +17,7 @@ from protocols.missions import (
     LOOP_FIRST,
     MissionPlan,
     MissionRobot,
+    cycle_stages,
     mission_factory,
     shape_targets,
 )
@@ -63,9 +64,12 @@ class MissionWatch:
     def _holds(self, sim: Simulation, robots: list[MissionRobot], k: int, name: str) -> bool:
         # Each stage's global predicate over what every robot holds now, whether it is still
         # in the stage or already past it; robots not yet in the stage make it false.
+        name = name.partition("@")[0]
         if name in ("aggregate", "aggregate-loop"):
-            if any(r.index > 0 for r in robots):
+            if any(r.index > k for r in robots):
                 return True
+            if any(r.index != k for r in robots):
+                return False
             gids = {r.inner.gid for r in robots}
             return len(gids) == 1 and -1 not in gids
         if any(r.index < k or (r.index == k and not r.started) for r in robots):
@@ -143,6 +147,7 @@ def run_mission(
     progress: Callable[[float, float], None] | None = None,
     mission: str = "full",
     observers: Sequence[Any] = (),
+    cycles: int = 1,
 ) -> MissionOutcome:
     """Run the ``full`` mission with the given shape options (all of ``N`` nodes).
 
@@ -163,6 +168,8 @@ def run_mission(
         Which stages (when ``plan`` is not given).
     observers : sequence of Observer
         Extra observers of the run (e.g. a benchmark's wall clock).
+    cycles : int
+        Repeat the mission this many times, each from where the last one ended.
     """
     n = shapes[0].n
     if config is None:
@@ -172,7 +179,7 @@ def run_mission(
         plan = MissionPlan(
             targets=targets,
             names=names,
-            stages=FULL if mission == "full" else LOOP_FIRST,
+            stages=cycle_stages(FULL if mission == "full" else LOOP_FIRST, cycles),
             seeds=choose_seeds(n, seed_fraction, seed),
         )
     sim = Simulation(config, mission_factory(plan), seed=seed, observers=observers)

@@ -199,3 +199,17 @@ def test_cli_full_errors(capsys: pytest.CaptureFixture[str]) -> None:
     assert "neither a catalogue name" in capsys.readouterr().err
     assert main(["run", "loop-first", "--robots", "30", "--shapes", "star,star", "--quiet"]) == 2
     assert "must differ" in capsys.readouterr().err
+
+
+def test_mission_repeats_its_cycle() -> None:
+    from protocols.missions import cycle_stages
+
+    assert cycle_stages(("a", "b"), 2) == ("a", "b", "a@2", "b@2")
+    with pytest.raises(ValueError, match="cycles: must be >= 1"):
+        cycle_stages(("a",), 0)
+    shapes = [catalogue_shape(s, 12) for s in ("square", "circle")]
+    out = run_mission(shapes, seed=2, cycles=2)
+    assert out.completed
+    assert list(out.stage_times) == list(FULL) + [f"{s}@2" for s in FULL]
+    first, second = out.stage_times["reshape"], out.stage_times["aggregate@2"]
+    assert first["first_detected"] <= second["start"]
