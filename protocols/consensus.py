@@ -160,6 +160,7 @@ class ConsensusRobot(Protocol):
         self._news = 0  # neighbours whose entry is newer than at our last update
         self._used_sharp: dict[int, int] = {}
         self._dirty = True
+        self._tree_dirty = False
         self._ticks_quiet = 0
         self._frozen_wave = -1
         self._aborted = -1
@@ -188,6 +189,7 @@ class ConsensusRobot(Protocol):
         if self.committed >= 0:
             self._spread_commit(ctx)
             return
+        self._refresh_tree()
         self._update(ctx)
         self._maybe_start_wave(ctx)
         self._ticks_quiet += 1
@@ -240,15 +242,26 @@ class ConsensusRobot(Protocol):
     def _regroup(self, ctx: RobotContext, j: int, rep: GroupReport) -> None:
         assert self.tree is not None
         self.tree.learn(j, rep)
+        self._tree_dirty = True
+        if self.params.eager_groups and self._refresh_tree():
+            self._broadcast(ctx)  # sizes travel at message speed, not tick speed
+
+    def _refresh_tree(self) -> bool:
+        """Recompute our group report if a neighbour's changed (lazily: at most once per
+        use, not once per message); True if our report changed."""
+        if not self._tree_dirty:
+            return False
+        self._tree_dirty = False
+        assert self.tree is not None
         before = self.tree.report
         if self.tree.update(self.decision, self.epoch, self._nb_group) != before:
-            if self.params.eager_groups:
-                self._broadcast(ctx)  # sizes travel at message speed, not tick speed
-            else:
-                self._dirty = True
+            self._dirty = True
+            return True
+        return False
 
     def _broadcast(self, ctx: RobotContext) -> None:
         assert self.tree is not None and self.p is not None
+        self._refresh_tree()
         self._seq += 1
         echo = tuple((j, self._nb_v[j]) for j in self.neighbours if j in self._nb_v)
         ctx.broadcast(
@@ -280,6 +293,7 @@ class ConsensusRobot(Protocol):
         if self._news == 0:
             return  # rule (i): nothing new
         prm, now = self.params, ctx.now
+        self._refresh_tree()
         rows = self._rows(nbs)
         agree = all(self._agrees(j) for j in nbs)
         fresh = all(
