@@ -41,6 +41,7 @@ from protocols.aggregation import AggregationParams, AggregationProtocol
 from protocols.base import Protocol
 from protocols.consensus import ConsensusParams, ConsensusRobot
 from protocols.loop_formation import LoopFormationParams, LoopFormer
+from protocols.loop_roles import LoopRobot
 from protocols.reshape import LoopReshaper, ReshapeParams
 from protocols.ring import RingAck
 from protocols.ring_roles import RingRoles
@@ -51,22 +52,29 @@ from swarm_des.robot import RobotContext
 __all__ = [
     "FULL",
     "LOOP_FIRST",
+    "LOOP_FIRST_WAVE",
     "Advance",
-    "cycle_stages",
     "MissionPlan",
     "MissionRobot",
     "StageContext",
+    "cycle_stages",
 ]
 
 #: Stage names of the ``full`` mission, in order.
 FULL = ("aggregate", "decide", "roles", "loop", "reshape")
-#: Stage names of the ``loop-first`` mission (demo 2 order), in order.
-LOOP_FIRST = ("aggregate-loop", "decide", "ring-roles", "reshape")
+#: Stage names of the ``loop-first`` mission (demo 2 order), in order: decision making and
+#: role assignment on the loop by its two neighbours (consensus_and_roles 5.1 and 5.2); the
+#: ``order`` wave gives every robot its loop order, which the shifted role consensus needs.
+LOOP_FIRST = ("aggregate-loop", "decide-loop", "order", "roles-loop", "reshape")
+#: The same with the decision on the sensed network and roles straight from the order wave.
+LOOP_FIRST_WAVE = ("aggregate-loop", "decide", "ring-roles", "reshape")
 #: Stages whose end spreads by ``Advance`` (the later ones end with their own loop waves).
-_ADVANCED = frozenset({"aggregate", "aggregate-loop", "decide", "roles"})
+_ADVANCED = frozenset(
+    {"aggregate", "aggregate-loop", "decide", "roles", "decide-loop", "roles-loop"}
+)
 #: Stages that end with a wave around the loop, whose tokens a robot acknowledges even after
 #: it has moved on.
-_WAVE_ENDED = frozenset({"loop", "ring-roles", "reshape"})
+_WAVE_ENDED = frozenset({"loop", "ring-roles", "order", "reshape"})
 
 
 def cycle_stages(stages: Sequence[str], cycles: int) -> tuple[str, ...]:
@@ -88,6 +96,7 @@ class Advance:
 
     stage: int
     decision: int
+    offset: int = -1  # the loop role consensus's common offset, once committed
 
 
 def _envelope(name: str) -> type:
@@ -262,6 +271,8 @@ class MissionRobot(Protocol):
         self.sctx: StageContext | None = None
         self.decision = -1
         self.role = -1
+        self.order = -1
+        self.offset = -1
         self.left = self.right = -1
         self.started = False  # the current stage's on_start has run
         self.finished = False
@@ -291,6 +302,16 @@ class MissionRobot(Protocol):
 
             params = replace(p.aggregation, formation="loop")
             return ChainAggregation(params, seed=self.seed_robot)
+        if name == "decide-loop":
+            params = p.consensus or ConsensusParams(decisions=max(2, len(p.targets)))
+            return LoopRobot(params, self.left, self.right, 0, roles=False)
+        if name == "order":
+            return StageProtocol(
+                RingRoles(self.left, self.right, self._id == 0, self._got_order, p.reshape.rto)
+            )
+        if name == "roles-loop":
+            params = ConsensusParams(decisions=len(p.targets[0]))
+            return LoopRobot(params, self.left, self.right, self.order, roles=True)
         if name == "ring-roles":
             return StageProtocol(
                 RingRoles(self.left, self.right, self._id == 0, self._got_role, p.reshape.rto)
@@ -318,7 +339,7 @@ class MissionRobot(Protocol):
         name, inner = self.kind, self.inner
         if name in ("aggregate", "aggregate-loop"):
             return inner.detected_at is not None
-        if name == "decide":
+        if name in ("decide", "decide-loop", "roles-loop"):
             return inner.committed >= 0
         if name == "roles":
             return bool(inner.final)
@@ -327,8 +348,11 @@ class MissionRobot(Protocol):
     def _harvest(self, ctx: RobotContext) -> None:
         """Take what the finished stage taught the robot."""
         name, inner = self.kind, self.inner
-        if name == "decide" and inner.committed >= 0:
+        if name in ("decide", "decide-loop") and inner.committed >= 0:
             self.decision = int(inner.committed)
+        elif name == "roles-loop" and inner.committed >= 0:
+            self.offset = int(inner.committed)
+            self.role = int(inner.role)
         elif name == "roles" and inner.role is not None:
             self.role = int(inner.role[ctx.id])
         elif name == "aggregate-loop":
@@ -356,6 +380,7 @@ class MissionRobot(Protocol):
         if self.kind in ("aggregate", "aggregate-loop"):
             # a new cycle: the swarm restarts from where it is, knowing nothing yet
             self.decision = self.role = self.left = self.right = -1
+            self.order = self.offset = -1
         self.inner = self._make(self.kind)
         self.sctx = StageContext(ctx, index, self.wraps[index])
         ctx.resume_ticks()
@@ -364,7 +389,7 @@ class MissionRobot(Protocol):
             self.inner.on_init(self.sctx)
             lo, hi = ctx.config.dormant
             ctx.set_timer("mission:wake", float(ctx.rng.uniform(lo, hi)) if hi > lo else lo)
-        elif self.kind == "decide":
+        elif self.kind in ("decide", "decide-loop", "roles-loop"):
             # stand still until the whole swarm has stopped, then sense the network once
             ctx.set_timer("mission:settle", self.plan.settle)
         else:
@@ -383,7 +408,7 @@ class MissionRobot(Protocol):
         self._harvest(ctx)
         nxt = self.index + 1
         if self.kind in _ADVANCED:
-            ctx.broadcast(Advance(nxt, self.decision))
+            ctx.broadcast(Advance(nxt, self.decision, self.offset))
         self._enter(ctx, nxt)
 
     def _check(self, ctx: RobotContext) -> None:
@@ -395,6 +420,10 @@ class MissionRobot(Protocol):
         self._pending_ctx_finish = True
 
     def _reshape_done(self, sctx: Any) -> None:
+        self._pending_ctx_finish = True
+
+    def _got_order(self, sctx: Any, order: int) -> None:
+        self.order = order
         self._pending_ctx_finish = True
 
     def _got_role(self, sctx: Any, role: int) -> None:
@@ -435,7 +464,7 @@ class MissionRobot(Protocol):
 
     def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
         if name == "mission:settle":
-            if self.kind == "decide" and not self.started:
+            if self.kind in ("decide", "decide-loop", "roles-loop") and not self.started:
                 self._start_inner(ctx)
             return
         if name == "mission:wake":
@@ -478,7 +507,7 @@ class MissionRobot(Protocol):
             return
         self._told[sender] = ctx.now
         latest = min(self.index, self._last_advance_stage())
-        ctx.send(sender, Advance(latest, self.decision))
+        ctx.send(sender, Advance(latest, self.decision, self.offset))
 
     def _last_advance_stage(self) -> int:
         # only the first three transitions travel by Advance; later stages have their own waves
@@ -492,17 +521,23 @@ class MissionRobot(Protocol):
         while self.index < msg.stage and not self.finished:
             if self.kind not in _ADVANCED:
                 return  # loop and reshape transitions come with their own waves
-            if self.kind == "decide" and msg.decision >= 0:
+            if self.kind in ("decide", "decide-loop") and msg.decision >= 0:
                 self.decision = msg.decision
                 self._enter(ctx, self.index + 1)
-                ctx.broadcast(Advance(self.index, self.decision))
+                ctx.broadcast(Advance(self.index, self.decision, self.offset))
+                continue
+            if self.kind == "roles-loop" and msg.offset >= 0 and self.order >= 0:
+                self.offset = msg.offset
+                self.role = (msg.offset + self.order) % len(self.plan.targets[0])
+                self._enter(ctx, self.index + 1)
+                ctx.broadcast(Advance(self.index, self.decision, self.offset))
                 continue
             self._harvest(ctx)
-            if self.kind == "roles" and self.role < 0:
+            if self.kind in ("roles", "roles-loop") and self.role < 0:
                 return  # cannot follow without a role (not expected: views are final)
             nxt = self.index + 1
             self._enter(ctx, nxt)
-            ctx.broadcast(Advance(nxt, self.decision))
+            ctx.broadcast(Advance(nxt, self.decision, self.offset))
 
 
 def mission_factory(plan: MissionPlan) -> Any:

@@ -287,6 +287,20 @@ class LoopFirstScenario(FullScenario):
     help = "loop-first mission: aggregate into a loop, decide, assign roles on it, reshape"
     mission = "loop-first"
 
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        super().add_arguments(parser)
+        parser.add_argument(
+            "--loop-roles",
+            choices=("consensus", "wave"),
+            default="consensus",
+            help="consensus: decision and shifted role consensus on the loop (demo 2); "
+            "wave: decision on the sensed network, roles in loop order by one wave",
+        )
+
+    def run(self, args: argparse.Namespace, env: ScenarioEnv) -> ScenarioRun:
+        self.mission = "loop-first" if args.loop_roles == "consensus" else "loop-first-wave"
+        return super().run(args, env)
+
 
 def _mission_artifacts(out: Any, shapes: list[Shape], arena: tuple[float, float]) -> Any:
     def write(folder: Path) -> None:

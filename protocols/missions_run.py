@@ -15,6 +15,7 @@ from protocols.loop_measure import angle_errors, loop_cycle, loop_is_simple, rol
 from protocols.missions import (
     FULL,
     LOOP_FIRST,
+    LOOP_FIRST_WAVE,
     MissionPlan,
     MissionRobot,
     cycle_stages,
@@ -25,6 +26,9 @@ from swarm_des.config import SwarmConfig
 from swarm_des.shapes import Shape
 from swarm_des.simulation import Simulation
 from swarm_des.trace import RunResult
+
+#: Stage lists of the missions by name.
+_MISSIONS = {"full": FULL, "loop-first": LOOP_FIRST, "loop-first-wave": LOOP_FIRST_WAVE}
 
 __all__ = ["MissionOutcome", "MissionWatch", "mission_config", "run_mission"]
 
@@ -75,8 +79,12 @@ class MissionWatch:
         if any(r.index < k or (r.index == k and not r.started) for r in robots):
             return False
         n = len(robots)
-        if name == "decide":
+        if name in ("decide", "decide-loop"):
             return len({_decision(r, k) for r in robots}) == 1
+        if name == "order":
+            return all(r.order >= 0 for r in robots)
+        if name == "roles-loop":
+            return len({_offset(r, k) for r in robots}) == 1
         if name == "roles":
             return sorted(_role(r, k, i) for i, r in enumerate(robots)) == list(range(n))
         if name == "ring-roles":
@@ -95,6 +103,12 @@ class MissionWatch:
 
 def _decision(r: MissionRobot, k: int) -> int:
     return int(r.inner.decision) if r.index == k else r.decision
+
+
+def _offset(r: MissionRobot, k: int) -> int:
+    if r.index == k:
+        return (int(r.inner.decision) - r.order) % len(r.plan.targets[0])
+    return r.offset
 
 
 def _role(r: MissionRobot, k: int, i: int) -> int:
@@ -164,7 +178,7 @@ def run_mission(
         Fraction of aggregation seed robots (the reference's 10 %).
     until : float
         Simulated-time cap.
-    mission : {"full", "loop-first"}
+    mission : {"full", "loop-first", "loop-first-wave"}
         Which stages (when ``plan`` is not given).
     observers : sequence of Observer
         Extra observers of the run (e.g. a benchmark's wall clock).
@@ -179,7 +193,7 @@ def run_mission(
         plan = MissionPlan(
             targets=targets,
             names=names,
-            stages=cycle_stages(FULL if mission == "full" else LOOP_FIRST, cycles),
+            stages=cycle_stages(_MISSIONS[mission], cycles),
             seeds=choose_seeds(n, seed_fraction, seed),
         )
     sim = Simulation(config, mission_factory(plan), seed=seed, observers=observers)

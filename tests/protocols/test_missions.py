@@ -7,7 +7,15 @@ from pathlib import Path
 
 import pytest
 
-from protocols.missions import FULL, LOOP_FIRST, Advance, MissionPlan, MissionRobot, StageContext
+from protocols.missions import (
+    FULL,
+    LOOP_FIRST,
+    LOOP_FIRST_WAVE,
+    Advance,
+    MissionPlan,
+    MissionRobot,
+    StageContext,
+)
 from protocols.missions_run import mission_config, run_mission
 from protocols.ring import RingToken
 from protocols.ring_roles import RingRoles
@@ -116,6 +124,12 @@ def test_loop_first_mission_n30(shapes30: list) -> None:
     assert list(out.stage_times) == list(LOOP_FIRST)
 
 
+def test_loop_first_wave_variant_n30(shapes30: list) -> None:
+    out = run_mission(shapes30, seed=3, mission="loop-first-wave")
+    check_outcome(out, shapes30)
+    assert list(out.stage_times) == list(LOOP_FIRST_WAVE)
+
+
 def test_mission_same_seed_same_trace() -> None:
     shapes = [catalogue_shape(s, 12) for s in ("square", "circle")]
     a = run_mission(shapes, seed=2)
@@ -199,6 +213,28 @@ def test_cli_full_errors(capsys: pytest.CaptureFixture[str]) -> None:
     assert "neither a catalogue name" in capsys.readouterr().err
     assert main(["run", "loop-first", "--robots", "30", "--shapes", "star,star", "--quiet"]) == 2
     assert "must differ" in capsys.readouterr().err
+    assert main(["run", "full", "--robots", "30", "--cycles", "0", "--quiet"]) == 2
+    assert "--cycles: must be >= 1" in capsys.readouterr().err
+
+
+def test_cli_loop_first(capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(
+        [
+            "run",
+            "loop-first",
+            "--robots",
+            "12",
+            "--shapes",
+            "circle,square",
+            "--json",
+            "--quiet",
+            "--seed",
+            "1",
+        ]
+    )
+    summary = json.loads(capsys.readouterr().out)
+    assert rc == 0 and summary["completed"] is True and summary["mission"] == "loop-first"
+    assert set(summary["stage_times"]) == set(LOOP_FIRST)
 
 
 def test_mission_repeats_its_cycle() -> None:
