@@ -19,6 +19,20 @@ the robot gets there.
     5. ``reshape``: :class:`~protocols.reshape.LoopReshaper` to the decided shape; done on its
        ``done`` wave.
 
+``loop-first`` (demo 2 order; the decision is used, not thrown away as in the reference)
+    1. ``aggregate-loop``: :class:`~protocols.aggregation_chain.ChainAggregation` into one
+       loop (its left / right keys become the loop neighbours).
+    2. ``decide-loop``: :class:`~protocols.loop_roles.LoopRobot` decision making with the two
+       loop neighbours; done at its commit.
+    3. ``order``: a wave from robot 0 gives every robot its loop order
+       (:class:`~protocols.ring_roles.RingRoles`).
+    4. ``roles-loop``: :class:`~protocols.loop_roles.LoopRobot` shifted role consensus; role
+       = (common offset + order) mod N.
+    5. ``reshape`` as above, to the decided shape.
+
+    ``loop-first-wave`` replaces 2-4 by the network decision and roles straight from the
+    order wave.
+
 Transitions spread like a termination wave: a robot that finishes stage k broadcasts
 ``Advance(k + 1, decision)``; a robot still in an earlier stage that hears it (or that hears
 from a robot already further on, which answers with ``Advance``) finishes its stage with the
