@@ -151,24 +151,18 @@ def test_cli_rejects_a_bad_seed_fraction(capsys):
     assert "--seed-fraction: must be in [0, 1]" in capsys.readouterr().err
 
 
-# The full acceptance sweep (20 seeds x 3 formations x 2 radios) is
-# bench/aggregation_acceptance.py; the slow tests run the network's 20 seeds under both
-# radios and a smaller sample of the line and the loop, to stay within CI's budget.
-SWEEP = [
-    ("network", "nominal", range(20)),
-    ("network", "lossy", range(100, 120)),
-    ("line", "nominal", range(20, 25)),
-    ("line", "lossy", range(120, 125)),
-    ("loop", "nominal", range(40, 45)),
-    ("loop", "lossy", range(140, 145)),
-]
+# The acceptance sweep of issue 4 is 20 seeds x 3 formations x 2 radios: all of it in
+# bench/aggregation_acceptance.py (which also prints the time quartiles); here the network's
+# 20 seeds and the first 10 of the line and the loop, to keep CI within two minutes.
+SWEEP = [(f, r) for f in ("network", "line", "loop") for r in ("nominal", "lossy")]
+SEEDS = {"network": 20, "line": 10, "loop": 10}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("formation", "radio", "seeds"), SWEEP)
-def test_acceptance_sweep(formation, radio, seeds):
+@pytest.mark.parametrize(("formation", "radio"), SWEEP)
+def test_acceptance_sweep(formation, radio):
     cfg = config(radio=LOSSY) if radio == "lossy" else config()
-    for seed in seeds:
+    for seed in range(SEEDS[formation]):
         run = run_aggregation(
             cfg, AggregationParams(formation=formation), seed=seed, until=CAP, keep_trace=False
         )
