@@ -169,8 +169,8 @@ class LoopFormationParams:
         Desired side D (0.52).
     disperse : (float, float)
         Range of the dispersal time (the reference's dormant life U[2, 6) s).
-    beacon_every : int
-        A loop robot beacons every this many control ticks.
+    beacon_period : float
+        A loop robot beacons at most this often (seconds), at its next tick or poll.
     fresh : float
         Age (s) beyond which a beacon is not acted on.
     dead_zone : float
@@ -200,11 +200,13 @@ class LoopFormationParams:
     lost_pair : float
         A member of a 2-robot loop that has not sensed its partner for this long leaves it
         (spec 11.5.5: lost robots).
+    rest_poll : float
+        A loop robot standing still in the dead zone acts every this many seconds.
     """
 
     spacing: float = 0.52
     disperse: tuple[float, float] = (2.0, 6.0)
-    beacon_every: int = 4
+    beacon_period: float = 0.2
     fresh: float = 0.6
     dead_zone: float = 0.1
     crowd: float = 0.85
@@ -219,6 +221,7 @@ class LoopFormationParams:
     wander: float = 5.0
     poll: float = 0.15
     lost_pair: float = 5.0
+    rest_poll: float = 0.2
 
 
 @dataclass(slots=True)
@@ -275,6 +278,7 @@ class LoopFormer:
         self.formed_at: float | None = None
         self._wave_out: float | None = None  # when the outstanding counting wave started
         self._seen_partner = 0.0  # last time both loop neighbours were sensed
+        self._last_beacon = -math.inf
         self._wave_limit = 2.0 + 0.1 * robots
 
     @property
@@ -343,6 +347,10 @@ class LoopFormer:
 
     def timer(self, ctx: RobotContext, name: str, data: Any) -> bool:
         """Handle this stage's timers; return whether ``name`` was one of them."""
+        if name == "loop:rest":
+            if self.state == "on-loop":
+                self.tick(ctx)
+            return True
         if name == "loop:poll":
             if self.state in ("dormant", "free"):
                 self.tick(ctx)
@@ -551,6 +559,7 @@ class LoopFormer:
 
     # -- on the loop ----------------------------------------------------------------------
     def _beacon(self, ctx: RobotContext) -> None:
+        self._last_beacon = ctx.now
         ctx.broadcast(LoopBeacon(self.role, self.left, self.right, self.right_role, self.members))
 
     def _on_beacon(self, ctx: RobotContext, sender: int, msg: LoopBeacon) -> None:
@@ -564,8 +573,23 @@ class LoopFormer:
             self.members |= msg.members
 
     def _tick_loop(self, ctx: RobotContext) -> None:
-        if self._ticks % self.params.beacon_every == 0:
+        if ctx.now - self._last_beacon >= self.params.beacon_period:
             self._beacon(ctx)
+        self._rest(ctx, self._steer_loop(ctx))
+
+    def _rest(self, ctx: RobotContext, resting: bool) -> None:
+        # A loop robot at rest looks around every rest_poll seconds instead of every tick:
+        # most of a growing loop is at rest at any time, and ticks are most of the cost.
+        if resting:
+            ctx.pause_ticks()
+            if not ctx.has_timer("loop:rest"):
+                ctx.set_timer("loop:rest", self.params.rest_poll)
+        else:
+            ctx.cancel_timer("loop:rest")
+            ctx.resume_ticks()
+
+    def _steer_loop(self, ctx: RobotContext) -> bool:
+        """Keep the spacing (SMA); return whether the robot stands still in the dead zone."""
         sensed = {nb.id: (nb.dx, nb.dy) for nb in ctx.sense()}
         for j in (self.left, self.right):
             if j in sensed:
@@ -578,22 +602,22 @@ class LoopFormer:
             missing = self.left if self.left not in sensed else self.right
             if self.left == self.right and ctx.now - self._seen_partner > p.lost_pair:
                 self._unpair(ctx, missing)  # a lone pair member: the pair is gone
-                return
+                return False
             x, y = self._last_rel.get(missing, (0.0, 0.0))
             vx, vy, x, y = seek_remembered(x, y, ctx.config.speed, ctx.config.control_period)
             self._last_rel[missing] = (x, y)
             ctx.set_velocity(vx, vy)
-            return
+            return False
         lx, ly = sensed[self.left]
         self._seen_partner = ctx.now
         if self.left == self.right:  # 2-robot loop: hold the spacing, dead zone 0.1
             d = math.hypot(lx, ly)
             if abs(d - p.spacing) < p.dead_zone:
                 ctx.set_velocity(0.0, 0.0)
-            else:
-                s = math.copysign(ctx.config.speed, d - p.spacing) / d
-                ctx.set_velocity(s * lx, s * ly)
-            return
+                return True
+            s = math.copysign(ctx.config.speed, d - p.spacing) / d
+            ctx.set_velocity(s * lx, s * ly)
+            return False
         rx, ry = sensed[self.right]
         size = max(3, self.members.bit_count())
         fb = sma_feedback(lx, ly, rx, ry, circle_angle(size), p.spacing, p.k_lin, p.k_bend)
@@ -607,8 +631,10 @@ class LoopFormer:
         crowded = min(math.hypot(lx, ly), math.hypot(rx, ry)) <= p.crowd * p.spacing
         if (0.5 * mag < p.dead_zone and not crowded) or mag < 1e-12:
             ctx.set_velocity(0.0, 0.0)
-        else:  # the fixed step of the reference, as a speed
-            ctx.set_velocity(ctx.config.speed * fx / mag, ctx.config.speed * fy / mag)
+            return True
+        # the fixed step of the reference, as a speed
+        ctx.set_velocity(ctx.config.speed * fx / mag, ctx.config.speed * fy / mag)
+        return False
 
     def _on_insert_req(self, ctx: RobotContext, sender: int, msg: InsertReq) -> None:
         if sender in self.inserted:  # our ack was lost: repeat it
