@@ -51,6 +51,7 @@ from protocols.aggregation_msgs import (
     PairAck,
     PairNack,
     PairReq,
+    live_ids,
     slot_bit,
     slots_upto,
 )
@@ -181,6 +182,8 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         self.last_heard = -math.inf
         self.beacons_sent = 0
         self.partner_k = -1
+        self.mute = 0  # robots presumed crashed (kept across groups, gossiped within them)
+        self.suspects: dict[int, float] = {}
         self._dispatch = {
             Beacon: self._on_beacon,
             PairReq: self._on_pair_req,
@@ -218,18 +221,22 @@ class AggregationProtocol(HandshakeMixin, Protocol):
 
     def group_info(self) -> GroupInfo:
         """An immutable copy of my group record, for beacons and acks."""
-        return GroupInfo(self.gid, self.t0, self.joined, self.left, self.chain, self.dominant)
+        return GroupInfo(
+            self.gid, self.t0, self.joined, self.left, self.chain, self.dominant, self.mute
+        )
 
     def _adopt(self, g: GroupInfo) -> None:
         self.gid, self.t0 = g.gid, g.t0
         self.joined, self.left, self.chain = g.joined, g.left, g.chain
         self.dominant = False
+        self.mute |= g.mute
 
     def _merge(self, g: GroupInfo) -> None:
         self.t0 = min(self.t0, g.t0)
         self.joined |= g.joined
         self.left |= g.left
         self.chain |= g.chain
+        self.mute |= g.mute
         # Dominance is not merged: each replica judges it from its own live estimate, so a
         # group that lost members (partial disbands, tombstones) becomes mortal again.
 
@@ -369,17 +376,30 @@ class AggregationProtocol(HandshakeMixin, Protocol):
                 self._disband(ctx, g.gid, g.size)
 
     def _silent_repair(self, ctx: Any) -> None:
-        """Tombstone sensed members whose beacons stopped (crashed robots)."""
+        """Presume crashed the robots sensed on two checks in a row but not heard for long.
+
+        Such a robot's slots are tombstoned and its id joins the ``mute`` set, so the stage
+        can end without it.  Two checks in a row, because a robot that has just come back
+        into range is sensed before its next beacon arrives.  Robots never heard at all
+        (still asleep) are not suspected.
+        """
         now = ctx.now
         n = ctx.config.robots
         live = self.joined & ~self.left
+        suspects: dict[int, float] = {}
         for nb in ctx.sense():
             e = self.table.get(nb.id)
             if e is None or now - e[0] < self.p.silent_after:
                 continue
+            since = self.suspects.get(nb.id, now)
+            suspects[nb.id] = since
+            if now - since < self.p.silent_after:
+                continue
+            self.mute |= 1 << nb.id
             stale = live & slots_upto(nb.id, e[1].k, n)
             if stale:
                 self.left |= stale
+        self.suspects = suspects
 
     # ---- leaving and disbanding ----------------------------------------------------------
     def _on_disband(self, ctx: Any, s: int, m: Disband) -> None:
@@ -471,7 +491,14 @@ class AggregationProtocol(HandshakeMixin, Protocol):
             self.full_since = None
 
     def _stage_complete(self, size: int, n: int) -> bool:
-        return size == n
+        return size == self._expected(n)
+
+    def _expected(self, n: int) -> int:
+        """Robots the group should hold: N less those presumed crashed and not seen since."""
+        if not self.mute:
+            return n
+        gone = self.mute & ~live_ids(self.joined, self.left, n)
+        return n - gone.bit_count()
 
     def _set_polling(self, ctx: Any, delay: float) -> None:
         """Next control step of a member: the next tick (``delay == 0``) or a poll timer.

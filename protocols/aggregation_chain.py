@@ -91,7 +91,8 @@ class ChainAggregation(AggregationProtocol):
         self._set_keys(ctx, left, right)
 
     def _stage_complete(self, size: int, n: int) -> bool:
-        return self.state == CHAIN and (self.chain & ~self.left).bit_count() == n
+        live_chain = (self.chain & ~self.left).bit_count()
+        return self.state == CHAIN and live_chain == self._expected(n)
 
     # ---- beacons ------------------------------------------------------------------------
     def _beacon_msg(self) -> Beacon:
@@ -266,6 +267,8 @@ class ChainAggregation(AggregationProtocol):
             heard = self.table.get(j)
             last = max(heard[0] if heard is not None else -math.inf, self.key_since.get(j, now))
             silent = now - last > self.p.silent_after  # sensed but mute: crashed
+            if silent and j in rel:
+                self.mute |= 1 << j
             if (j not in rel and now - t > self.p.lost_after) or silent:
                 ctx.record("chain_broken", gid=self.gid, lost=j)
                 self._disband(ctx, BROKEN, 0)

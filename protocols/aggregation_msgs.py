@@ -43,6 +43,7 @@ __all__ = [
     "slot_bit",
     "slots_upto",
     "live_count",
+    "live_ids",
     "merge_group",
 ]
 
@@ -93,6 +94,17 @@ def live_count(joined: int, left: int) -> int:
     return (joined & ~left).bit_count()
 
 
+def live_ids(joined: int, left: int, n: int) -> int:
+    """Bitmask of the robot ids that hold a live slot (slots folded onto ids)."""
+    x = joined & ~left
+    mask = (1 << n) - 1
+    ids = 0
+    while x:
+        ids |= x & mask
+        x >>= n
+    return ids
+
+
 @dataclass(frozen=True, slots=True)
 class GroupInfo:
     """An immutable copy of a robot's view of its group, as sent in beacons and acks.
@@ -110,6 +122,9 @@ class GroupInfo:
     dominant : bool
         The sender's own judgement (its live estimate is more than half the swarm);
         informational: every replica judges dominance from its own estimate.
+    mute : int
+        Grow-only bitmask of robot ids (not slots) a member sensed but no longer heard:
+        presumed crashed, so the stage can end without them (unless they show up live).
     """
 
     gid: int
@@ -118,6 +133,7 @@ class GroupInfo:
     left: int
     chain: int
     dominant: bool
+    mute: int = 0
 
     @property
     def size(self) -> int:
@@ -136,6 +152,7 @@ def merge_group(a: GroupInfo, b: GroupInfo) -> GroupInfo:
         left=a.left | b.left,
         chain=a.chain | b.chain,
         dominant=a.dominant or b.dominant,
+        mute=a.mute | b.mute,
     )
 
 

@@ -69,7 +69,8 @@ def test_network_aggregates_with_loss_and_exponential_latency():
 @pytest.mark.parametrize(("formation", "seed"), [("network", 4), ("loop", 3)])
 def test_crashes_are_survived_and_the_rest_aggregates(formation, seed):
     # Three robots crash early; crashed members are tombstoned by silence, a loop that
-    # held one breaks and disbands cleanly, and the 27 others end in one group.
+    # held one breaks and disbands cleanly, and the 27 others end in one group.  Robots
+    # end the stage without the crashed ones only if a member sensed them mute.
     crashes = tuple(Crash(robot=i, time=20.0 + i) for i in range(3))
     cfg = config(faults=FaultConfig(crashes=crashes))
     run = run_aggregation(cfg, AggregationParams(formation=formation), seed=seed, until=400.0)
@@ -78,7 +79,8 @@ def test_crashes_are_survived_and_the_rest_aggregates(formation, seed):
     alive = [p for r, p in zip(run.sim.robots, run.sim.protocols, strict=True) if not r.crashed]
     assert len(alive) == N - 3
     assert all(p.size_estimate == N - 3 for p in alive)
-    assert s["detected_time"] is None  # robots wait for N: a crash is not a departure
+    if formation == "network":  # members sensed the crashed robots: presumed crashed
+        assert s["detected_time"] is not None and s["detected_time"] >= s["aggregation_time"]
 
 
 def test_a_radio_partition_heals_into_one_group():

@@ -370,3 +370,18 @@ def test_line_merger_at_the_low_end():
     assert x._accept_join(cx, 5, JoinReq(g.gid, 0, 1)) == (-1, 1)
     x.on_message(cx, 5, Beacon(CHAIN, False, 0, g, -1, 1))  # the Insert was lost
     assert (x.cl, x.cr) == (5, 2) and cx.links == {5, 2}
+
+
+def test_robots_sensed_mute_are_presumed_crashed_and_not_waited_for():
+    g = group(make_gid(1, 1), [(i, 0) for i in range(N)])
+    m, c = member(1, g, now=10.0)
+    c.place(9, 0.3, 0.0)
+    m.table[9] = (1.0, member_beacon(g))  # last heard at t = 1
+    m._silent_repair(c)  # first sighting of the silence: only suspected
+    assert m.size_estimate == N and m._expected(N) == N
+    c.now += P.silent_after
+    m._silent_repair(c)
+    assert m.size_estimate == N - 1 and m._expected(N) == N - 1
+    assert m.group_info().mute == 1 << 9
+    m.on_message(c, 9, member_beacon(g, k=1))  # it was alive after all, with a new slot
+    assert m.size_estimate == N and m._expected(N) == N
