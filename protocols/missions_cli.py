@@ -17,6 +17,24 @@ from swarm_des.shapes import Shape, catalogue_names, get_shape
 __all__ = ["FullScenario", "LoopFirstScenario", "ReshapeScenario"]
 
 
+def _run_flags(parser: argparse.ArgumentParser, *, until: float, snapshot: float) -> None:
+    """Flags every loop scenario has: CSV resampling, time cap, snapshot interval."""
+    parser.add_argument(
+        "--resample",
+        action="store_true",
+        help="resample CSV shapes whose node count differs from --robots",
+    )
+    parser.add_argument(
+        "--until", type=float, default=until, help=f"simulated-time cap (default {until:g} s)"
+    )
+    parser.add_argument(
+        "--snapshot-interval",
+        type=float,
+        default=None,
+        help=f"seconds between snapshots (default {snapshot:g} with --out, else none)",
+    )
+
+
 def _snapshot_interval(args: argparse.Namespace, env: ScenarioEnv) -> float | None:
     snap = getattr(args, "snapshot_interval", None)
     if snap is None and env.out is not None:
@@ -41,24 +59,11 @@ class ReshapeScenario(Scenario):
             help="catalogue name (airplane ... wrench) or a CSV file (default star)",
         )
         parser.add_argument(
-            "--resample",
-            action="store_true",
-            help="resample a CSV shape whose node count differs from --robots",
-        )
-        parser.add_argument(
             "--no-stretch",
             action="store_true",
             help="skip the stretch phase (the anti-tangle guard)",
         )
-        parser.add_argument(
-            "--until", type=float, default=600.0, help="simulated-time cap (default 600 s)"
-        )
-        parser.add_argument(
-            "--snapshot-interval",
-            type=float,
-            default=None,
-            help="seconds between snapshots (default 0.5 with --out, else none)",
-        )
+        _run_flags(parser, until=600.0, snapshot=0.5)
 
     def run(self, args: argparse.Namespace, env: ScenarioEnv) -> ScenarioRun:
         robots = args.robots if args.robots is not None else 30
@@ -196,11 +201,6 @@ class FullScenario(Scenario):
             "(default: the 11 catalogue shapes)",
         )
         parser.add_argument(
-            "--resample",
-            action="store_true",
-            help="resample CSV shapes whose node count differs from --robots",
-        )
-        parser.add_argument(
             "--seed-fraction",
             type=float,
             default=0.1,
@@ -209,15 +209,7 @@ class FullScenario(Scenario):
         parser.add_argument(
             "--cycles", type=int, default=1, help="repeat the mission this many times (default 1)"
         )
-        parser.add_argument(
-            "--until", type=float, default=3000.0, help="simulated-time cap (default 3000 s)"
-        )
-        parser.add_argument(
-            "--snapshot-interval",
-            type=float,
-            default=None,
-            help="seconds between snapshots (default 1.0 with --out, else none)",
-        )
+        _run_flags(parser, until=3000.0, snapshot=1.0)
 
     def run(self, args: argparse.Namespace, env: ScenarioEnv) -> ScenarioRun:
         from protocols.missions_run import mission_config, run_mission
