@@ -24,6 +24,7 @@ LOOP_STATE_COLOURS: dict[str, str] = {
     **STATE_COLOURS,
     "consensus": "#8c564b",
     "roles": "#e377c2",
+    "ring-roles": "#e377c2",
     "loop:dormant": "#9e9e9e",
     "loop:free": "#1f77b4",
     "loop:climbing": "#ff7f0e",
