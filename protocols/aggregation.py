@@ -15,8 +15,15 @@ told it, and what it remembers.
   disbands its group when it expires (10 s + 5 s per joiner, not while dominant) or meets a
   larger group, by a flooded ``Disband``.
 
+* **stage end**: a member whose live estimate equals N (less the robots presumed crashed:
+  sensed on two checks in a row but not heard for ``silent_after``) for ``grace`` seconds
+  records ``aggregation_detected``; the observer's predicate is in
+  :mod:`protocols.aggregation_observe`.
+
 Free and dormant robots need no control tick (they move straight and react to beacons), so
-they pause their ticks: this is what keeps large swarms cheap.  Members tick.
+they pause their ticks: this is what keeps large swarms cheap.  Members tick while they
+orbit, and otherwise poll by timer (every ``moving_poll`` under the spring rule, every
+``settled_poll`` at rest); they beacon at half the free robots' rate.
 
 The formation-specific parts (where to join, how to move, the link set) are methods that
 :class:`~protocols.aggregation_chain.ChainAggregation` overrides for the line and the loop.
