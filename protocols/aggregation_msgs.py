@@ -18,6 +18,7 @@ Everything a robot knows about groups arrives in these records (spec section 11.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 __all__ = [
     "DORMANT",
@@ -81,8 +82,9 @@ def slot_bit(robot: int, k: int, n: int) -> int:
     return 1 << (robot + n * k)
 
 
+@lru_cache(maxsize=1 << 16)
 def slots_upto(robot: int, k: int, n: int) -> int:
-    """Mask of robot ``robot``'s slots ``0..k`` (inclusive)."""
+    """Mask of robot ``robot``'s slots ``0..k`` (inclusive); cached, beacons ask often."""
     m = 0
     for i in range(k + 1):
         m |= 1 << (robot + n * i)
