@@ -89,12 +89,16 @@ class ConsensusParams:
 
 @dataclass(frozen=True, slots=True)
 class State:
-    """A robot's state message: distribution, echoes, group report, known aborted wave."""
+    """A robot's state message: distribution, echoes, group report, known aborted wave.
+
+    Every field is a snapshot the sender never changes afterwards (``p`` is read-only and
+    ``echo`` a fresh dict per message), so all copies of a broadcast can share it.
+    """
 
     seq: int
     version: int
-    p: tuple[float, ...]
-    echo: tuple[tuple[int, int], ...]
+    p: Any  # the distribution: a read-only numpy array (or any sequence of floats)
+    echo: dict[int, int]  # neighbour -> version of its distribution the sender holds
     group: Any  # GroupReport on a graph, ArcReport on a loop
     aborted: int
 
@@ -149,13 +153,14 @@ class ConsensusRobot(Protocol):
         self.updates = 0
         self.sharpenings = 0
         self.neighbours: tuple[int, ...] = ()
+        self.me = -1
         self._seq = 0
-        self._nb_seq: dict[int, int] = {}
-        self._nb_p: dict[int, tuple[float, ...]] = {}
-        self._nb_v: dict[int, int] = {}
-        self._nb_rx: dict[int, float] = {}
-        self._nb_echo: dict[int, int] = {}
+        # the latest state message accepted from each neighbour: its version, distribution,
+        # echoes and group report are the latest (all grow with the sender's seq)
+        self._nb_msg: dict[int, State] = {}
+        self._nb_rx: dict[int, float] = {}  # when the neighbour's current version arrived
         self._nb_group: dict[int, GroupReport] = {}
+        self._to_learn: list[tuple[int, GroupReport]] = []  # reports not yet merged
         self._used: dict[int, int] = {}
         self._news = 0  # neighbours whose entry is newer than at our last update
         self._used_sharp: dict[int, int] = {}
@@ -173,11 +178,13 @@ class ConsensusRobot(Protocol):
 
     # -- life cycle ---------------------------------------------------------------------
     def on_start(self, ctx: RobotContext) -> None:
+        self.me = ctx.id
         self.neighbours = self._find_neighbours(ctx)
         self.wave.neighbours = self.neighbours
         d = self.params.decisions
         if self.p is None:
             self.p = rules.initial_preferences(ctx.rng, 1, d)[0]
+        self.p.flags.writeable = False  # shared by our state messages (see _set_p)
         self.decision = rules.dominant(self.p)
         self.tree = self._new_estimator(ctx)
         self.tree.update(self.decision, self.epoch, self._nb_group)
@@ -210,41 +217,40 @@ class ConsensusRobot(Protocol):
                 self.wave.handle(ctx, sender, payload)
 
     def _on_state(self, ctx: RobotContext, j: int, msg: State) -> None:
-        if msg.seq <= self._nb_seq.get(j, -1) or self.committed >= 0:
-            return  # an old or duplicated copy: nothing new in it
-        self._nb_seq[j] = msg.seq
-        if msg.version > self._nb_v.get(j, -1):
-            if self._nb_v.get(j, -1) <= self._used.get(j, -1):
+        if self.committed >= 0:
+            return
+        last = self._nb_msg.get(j)
+        old_v = -1
+        if last is not None:
+            if msg.seq <= last.seq:
+                return  # an old or duplicated copy: nothing new in it
+            old_v = last.version
+        self._nb_msg[j] = msg  # its p is stacked when used: most are superseded first
+        if msg.version > old_v:
+            if old_v <= self._used.get(j, -1):
                 self._news += 1  # j is newly ahead of what our last update used
-            self._nb_v[j] = msg.version
-            self._nb_p[j] = msg.p  # converted when used: most copies are superseded first
             self._nb_rx[j] = ctx.now
-        for who, v in msg.echo:
-            if who == ctx.id:
-                self._nb_echo[j] = max(v, self._nb_echo.get(j, -1))
-        regrouped = self._nb_group.get(j) != msg.group
-        self._nb_group[j] = msg.group
+        rep, old = msg.group, self._nb_group.get(j)
+        # a sender whose report did not change sends the very same object: skip the compare
+        if rep is not old:
+            # merged into the tree's epochs just before its next update: the merge is a
+            # max, so doing it late gives the same estimate for a fraction of the work
+            self._nb_group[j] = rep
+            self._to_learn.append((j, rep))
+            self._tree_dirty = True
         fresh_round = self.params.eager_update and self._news == len(self.neighbours)
         if msg.aborted > self._aborted:
             self._aborted = msg.aborted
             self._dirty = True
             if self._frozen_wave <= self._aborted:
                 self._frozen_wave = -1
-        assert self.tree is not None
-        if regrouped:
-            self._regroup(ctx, j, msg.group)
+        if rep is not old and self.params.eager_groups and self._refresh_tree():
+            self._broadcast(ctx)  # sizes travel at message speed, not tick speed
         if fresh_round:
             version = self.version
             self._update(ctx)  # a full round of news: no reason to wait for the tick
             if self.version != version:
                 self._broadcast(ctx)
-
-    def _regroup(self, ctx: RobotContext, j: int, rep: GroupReport) -> None:
-        assert self.tree is not None
-        self.tree.learn(j, rep)
-        self._tree_dirty = True
-        if self.params.eager_groups and self._refresh_tree():
-            self._broadcast(ctx)  # sizes travel at message speed, not tick speed
 
     def _refresh_tree(self) -> bool:
         """Recompute our group report if a neighbour's changed (lazily: at most once per
@@ -252,9 +258,15 @@ class ConsensusRobot(Protocol):
         if not self._tree_dirty:
             return False
         self._tree_dirty = False
-        assert self.tree is not None
-        before = self.tree.report
-        if self.tree.update(self.decision, self.epoch, self._nb_group) != before:
+        tree = self.tree
+        assert tree is not None
+        if self._to_learn:
+            for j, rep in self._to_learn:
+                tree.learn(j, rep)
+            self._to_learn.clear()
+        before = tree.report
+        after = tree.update(self.decision, self.epoch, self._nb_group)
+        if after is not before and after != before:
             self._dirty = True
             return True
         return False
@@ -263,17 +275,10 @@ class ConsensusRobot(Protocol):
         assert self.tree is not None and self.p is not None
         self._refresh_tree()
         self._seq += 1
-        echo = tuple((j, self._nb_v[j]) for j in self.neighbours if j in self._nb_v)
-        ctx.broadcast(
-            State(
-                self._seq,
-                self.version,
-                tuple(self.p.tolist()),
-                echo,
-                self.tree.report,
-                self._aborted,
-            )
-        )
+        # self.p is read-only and replaced, never changed in place (see _set_p); the echo
+        # is a copy, so the message stays a snapshot of what we knew when we sent it
+        echo = {j: m.version for j, m in self._nb_msg.items()}
+        ctx.broadcast(State(self._seq, self.version, self.p, echo, self.tree.report, self._aborted))
         self._dirty = False
         self._ticks_quiet = 0
 
@@ -288,24 +293,28 @@ class ConsensusRobot(Protocol):
         if self.stubborn is not None and self.updates >= self.stubborn[1] and not self.frozen:
             self._set_p(ctx, rules.force_option(self.p, self.stubborn[0]))
             self.frozen_by_stubborn = True  # from now on it never updates (spec 2.7)
-        if self.frozen or len(self._nb_p) < len(nbs):
-            return  # wait until every neighbour has been heard from at least once
         if self._news == 0:
             return  # rule (i): nothing new
+        nb_msg = self._nb_msg
+        if self.frozen or len(nb_msg) < len(nbs):
+            return  # wait until every neighbour has been heard from at least once
         prm, now = self.params, ctx.now
         self._refresh_tree()
-        rows = self._rows(nbs)
-        agree = all(self._agrees(j) for j in nbs)
+        assert self.tree is not None
+        stack = np.array([self.p, *self._rows(nbs)], dtype=float)
+        agree = self._all_agree(nbs)
+        nb_rx, used_sharp, limit = self._nb_rx, self._used_sharp, prm.fresh
         fresh = all(
-            self._nb_v[j] > self._used_sharp.get(j, -1) and now - self._nb_rx[j] <= prm.fresh
-            for j in nbs
+            nb_msg[j].version > used_sharp.get(j, -1) and now - nb_rx[j] <= limit for j in nbs
         )
-        weights = self._weights(nbs)
-        own = self._weight(self.tree.report) if prm.host_weight == "group" else 1.0
-        new, sharpened = rules.consensus_update(
-            self.p, rows, agree, own, weights, sharpen_allowed=fresh
+        weights = None
+        if not agree:
+            own = self._weight(self.tree.report) if prm.host_weight == "group" else 1.0
+            weights = [own, *self._weights(nbs)]
+        new, sharpened = rules.consensus_update_stacked(
+            stack, agree, weights, sharpen_allowed=fresh
         )
-        self._used = {j: self._nb_v[j] for j in nbs}
+        self._used = {j: nb_msg[j].version for j in nbs}
         self._news = 0
         if sharpened:
             self._used_sharp = dict(self._used)
@@ -323,13 +332,19 @@ class ConsensusRobot(Protocol):
         """The group-size estimator (a leader tree on a general graph)."""
         return GroupTree(ctx.id, ctx.config.robots)
 
-    def _rows(self, nbs: tuple[int, ...]) -> list[np.ndarray]:
-        """Neighbour distributions as the update uses them."""
-        return list(np.array([self._nb_p[j] for j in nbs], dtype=float))
+    def _rows(self, nbs: tuple[int, ...]) -> list[Any]:
+        """Neighbour distributions as the update uses them (rows of one stacked array)."""
+        nb_msg = self._nb_msg
+        return [nb_msg[j].p for j in nbs]
 
     def _agrees(self, j: int) -> bool:
         """Whether neighbour j's last report is consistent with our argmax."""
         return self._nb_group[j].decision == self.decision
+
+    def _all_agree(self, nbs: tuple[int, ...]) -> bool:
+        """Whether every neighbour agrees (:meth:`_agrees`), inlined for the common case."""
+        dec, groups = self.decision, self._nb_group
+        return all(groups[j].decision == dec for j in nbs)
 
     def _weights(self, nbs: tuple[int, ...]) -> list[float]:
         """Neighbour weights of the disagreeing branch."""
@@ -345,22 +360,25 @@ class ConsensusRobot(Protocol):
         return float(rep.size)
 
     def _set_p(self, ctx: RobotContext, new: np.ndarray) -> None:
+        new.flags.writeable = False  # it goes out in state messages as it is
         self.p = new
         self.version += 1
-        dec = rules.dominant(new)
+        dec = int(new.argmax())  # rules.dominant, without the wrapper
         if dec != self.decision:
             self.decision, self.dec_since = dec, self.version
             self.epoch += 1
             ctx.set_state(f"d{dec}")
-        assert self.tree is not None
-        self.tree.update(self.decision, self.epoch, self._nb_group)
+            # the report is recomputed when next used (always before the next message): with
+            # the same decision and no neighbour news it could not change at all
+            self._tree_dirty = True
         self._dirty = True
 
     @property
     def settled(self) -> bool:
         """Rule (iii): every neighbour reports our argmax and has seen it."""
+        nb_msg, me, since = self._nb_msg, self.me, self.dec_since
         return all(
-            j in self._nb_group and self._agrees(j) and self._nb_echo.get(j, -1) >= self.dec_since
+            j in nb_msg and self._agrees(j) and nb_msg[j].echo.get(me, -1) >= since
             for j in self.neighbours
         )
 
@@ -374,6 +392,7 @@ class ConsensusRobot(Protocol):
             self._settled_since = math.inf
             return
         self._settled_since = min(self._settled_since, ctx.now)
+        self._refresh_tree()
         assert self.tree is not None
         whole = self.tree.report.size >= ctx.config.robots
         waited = ctx.now - self._settled_since >= self.params.wave_fallback

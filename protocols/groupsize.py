@@ -61,10 +61,14 @@ class GroupTree:
 
     def learn(self, sender: int, rep: GroupReport) -> None:
         """Merge the epochs a neighbour's report reveals."""
-        self._know(sender, rep.epoch)
-        self._know(rep.leader, rep.leader_epoch)
+        known = self.known_epoch
+        if rep.epoch > known.get(sender, -1):
+            known[sender] = rep.epoch
+        if rep.leader_epoch > known.get(rep.leader, -1):
+            known[rep.leader] = rep.leader_epoch
         for who, epoch in rep.news:
-            self._know(who, epoch)
+            if epoch > known.get(who, -1):
+                known[who] = epoch
 
     def _know(self, who: int, epoch: int) -> None:
         if epoch > self.known_epoch.get(who, -1):
@@ -109,7 +113,9 @@ class GroupTree:
             size = sub
         else:
             size = max(sub, min(reports[parent].size, self.n))
-        self.report = GroupReport(
-            decision, epoch, leader, lepoch, hops, parent, sub, size, tuple(self.news)
-        )
+        news = tuple(self.news)
+        new = GroupReport(decision, epoch, leader, lepoch, hops, parent, sub, size, news)
+        if new != self.report:
+            # keep the old object when nothing changed: receivers skip the compare by identity
+            self.report = new
         return self.report

@@ -69,7 +69,9 @@ class ArcCounter:
             cl = min(n, lft.cl + 1)
         if rgt is not None and loop_consistent(decision, rgt.decision, n, self.roles):
             cr = min(n, rgt.cr + 1)
-        self.report = ArcReport(decision, epoch, cl, cr, min(n, cl + cr - 1))
+        new = ArcReport(decision, epoch, cl, cr, min(n, cl + cr - 1))
+        if new != self.report:
+            self.report = new  # an unchanged report stays the same object (cheap compares)
         return self.report
 
 
@@ -116,8 +118,8 @@ class LoopRobot(ConsensusRobot):
         return ArcCounter(self.params.decisions, self.left, self.right, self.roles)
 
     def _rows(self, nbs: tuple[int, ...]) -> list[np.ndarray]:
-        lft = np.asarray(self._nb_p[self.left], dtype=float)
-        rgt = np.asarray(self._nb_p[self.right], dtype=float)
+        lft = np.asarray(self._nb_msg[self.left].p, dtype=float)
+        rgt = np.asarray(self._nb_msg[self.right].p, dtype=float)
         if self.roles:
             return [rules.shift_left(lft), rules.shift_right(rgt)]
         return [lft, rgt]
@@ -134,6 +136,9 @@ class LoopRobot(ConsensusRobot):
             return dec
         order = self.order - 1 if j == self.left else self.order + 1
         return (dec - order) % n  # the neighbour's arc offset
+
+    def _all_agree(self, nbs: tuple[int, ...]) -> bool:
+        return all(self._agrees(j) for j in nbs)
 
     def _weights(self, nbs: tuple[int, ...]) -> list[float]:
         w = [float(self._nb_group[j].size) for j in nbs]

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 import zlib
 from dataclasses import dataclass
+from operator import itemgetter
 from typing import Any
 
 import numpy as np
@@ -92,23 +93,21 @@ class Claim:
     hops: int
 
 
-#: Row layout of a claim batch: source, role, seq, sender's hops from the source, value.
-BATCH_DTYPE = np.dtype([("s", "<i8"), ("r", "<i8"), ("q", "<i8"), ("h", "<i8"), ("v", "<f8")])
-
-
 @dataclass(frozen=True, slots=True)
 class ClaimBatch:
-    """Several entries at once (relayed claims, or an anti-entropy answer), packed as the
-    immutable bytes of a :data:`BATCH_DTYPE` array so that merging is column-wise."""
+    """Several entries at once (relayed claims, or an anti-entropy answer), in ascending
+    source order, as columns: entry ``i`` is ``Claim(sources[i], roles[i], values[i],
+    seqs[i], hops[i])``. Batches are short (about ten entries), so they are merged entry by
+    entry in plain Python."""
 
-    data: bytes
-
-    def rows(self) -> np.ndarray:
-        """The entries as a structured array."""
-        return np.frombuffer(self.data, dtype=BATCH_DTYPE)
+    sources: tuple[int, ...]
+    roles: tuple[int, ...]
+    seqs: tuple[int, ...]
+    hops: tuple[int, ...]
+    values: tuple[float, ...]
 
     def __len__(self) -> int:
-        return len(self.data) // BATCH_DTYPE.itemsize
+        return len(self.sources)
 
 
 @dataclass(frozen=True, slots=True)
@@ -143,10 +142,18 @@ class RolesRobot(Protocol):
     ----------
     role : numpy.ndarray
         The robot's view: role of every robot (-1 unknown); ``role[id]`` is its own.
+    seq : numpy.ndarray
+        The sequence number of every robot's claim in the view (-1 unknown).
     final : bool
         Whether the robot knows the assignment is final.
     final_time : float
     yields : int
+
+    Notes
+    -----
+    The view is kept twice: as Python lists, which the per-entry merges read and write
+    (a batch holds a few entries, where numpy's per-call cost dominates), and as the numpy
+    arrays ``role`` and ``seq`` that digests, anti-entropy and observers use whole.
     """
 
     def __init__(self, params: RolesParams, preferences: Any = None) -> None:
@@ -175,13 +182,16 @@ class RolesRobot(Protocol):
         if self.pref is None:
             self.pref = ctx.rng.random(n)
         self.role = np.full(n, -1, dtype=np.int64)
-        self.value = np.zeros(n)
         self.seq = np.full(n, -1, dtype=np.int64)
-        self.count = np.zeros(n, dtype=np.int64)
-        self.dist = np.full(n, n + 1, dtype=np.int64)
-        self.dist[me] = 0
-        self._nb_dist = {k: np.full(n, n + 1, dtype=np.int64) for k in self.neighbours}
-        self._pending = np.zeros((len(self.neighbours), n), dtype=bool)  # per-neighbour queue
+        self._role = [-1] * n
+        self._value = [0.0] * n
+        self._seq = [-1] * n
+        self._count = [0] * n  # claimants of every role in the view
+        self._ones = 0  # roles with exactly one claimant (n: the view is a permutation)
+        self._dist = [n + 1] * n  # our hops from every source, learned from copies
+        self._dist[me] = 0
+        self._nb_dist = {k: [n + 1] * n for k in self.neighbours}
+        self._pending: list[set[int]] = [set() for _ in self.neighbours]  # relay queues
         r0 = int(np.argmax(self.pref))
         self._set_entry(me, r0, float(self.pref[r0]), 0)
         ctx.set_state(f"r{r0}")
@@ -190,18 +200,25 @@ class RolesRobot(Protocol):
             ctx.pause_ticks()  # the reference has no periodic behaviour at all
 
     def _set_entry(self, s: int, role: int, value: float, seq: int) -> None:
-        old = self.role[s]
+        count = self._count
+        old = self._role[s]
         if old >= 0:
-            self.count[old] -= 1
-        self.role[s], self.value[s], self.seq[s] = role, value, seq
-        self.count[role] += 1
+            c = count[old]
+            count[old] = c - 1
+            self._ones += (c == 2) - (c == 1)
+        self._role[s], self._value[s], self._seq[s] = role, value, seq
+        self.role[s], self.seq[s] = role, seq
+        c = count[role]
+        count[role] = c + 1
+        self._ones += (c == 0) - (c == 1)
 
     def _announce(self, ctx: RobotContext) -> None:
         if self.params.batch <= 0 or self.params.reference:
             for k in self.neighbours:
                 ctx.send(k, self._claim(self.me))
             return
-        self._pending[:, self.me] = True
+        for queue in self._pending:
+            queue.add(self.me)
         self._arm_flush(ctx)
 
     def _arm_flush(self, ctx: RobotContext) -> None:
@@ -209,38 +226,44 @@ class RolesRobot(Protocol):
             ctx.set_timer("flush", self.params.batch)
 
     def _claim(self, s: int) -> Claim:
-        return Claim(
-            s, int(self.role[s]), float(self.value[s]), int(self.seq[s]), int(self.dist[s])
-        )
+        return Claim(s, self._role[s], self._value[s], self._seq[s], self._dist[s])
 
-    def _batch(self, srcs: np.ndarray) -> ClaimBatch:
-        rows = np.empty(len(srcs), dtype=BATCH_DTYPE)
-        rows["s"], rows["r"], rows["q"] = srcs, self.role[srcs], self.seq[srcs]
-        rows["h"], rows["v"] = self.dist[srcs], self.value[srcs]
-        return ClaimBatch(rows.tobytes())
+    def _batch(self, srcs: list[int]) -> ClaimBatch:
+        if len(srcs) == 1:
+            s = srcs[0]
+            return ClaimBatch(
+                (s,), (self._role[s],), (self._seq[s],), (self._dist[s],), (self._value[s],)
+            )
+        pick = itemgetter(*srcs)  # one C call per column
+        return ClaimBatch(
+            tuple(srcs), pick(self._role), pick(self._seq), pick(self._dist), pick(self._value)
+        )
 
     def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
         if name != "flush":
             return
         gradient = self.params.relay == "gradient"
-        for a, k in enumerate(self.neighbours):
-            srcs = np.flatnonzero(self._pending[a])
-            if gradient and len(srcs):
+        me, dist = self.me, self._dist
+        for k, queue in zip(self.neighbours, self._pending, strict=True):
+            if not queue:
+                continue
+            srcs = sorted(queue)
+            queue.clear()
+            if gradient:
                 # what we learned while waiting may show k is no farther from a source than us
-                keep = (srcs == self.me) | (self._nb_dist[k][srcs] > self.dist[srcs])
-                srcs = srcs[keep]
-            if len(srcs):
+                nd = self._nb_dist[k]
+                srcs = [s for s in srcs if s == me or nd[s] > dist[s]]
+            if srcs:
                 ctx.send(k, self._batch(srcs))
-        self._pending[:] = False
 
     def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
-        if isinstance(msg, Claim):
-            self._on_claim(ctx, sender, msg.source, msg.role, msg.value, msg.seq, msg.hops)
-            self._after_merge(ctx)
+        if isinstance(msg, ClaimBatch):
+            if self._merge(ctx, sender, msg) or self.params.reference:
+                self._after_merge(ctx)  # the view is unchanged otherwise: nothing to check
         elif isinstance(msg, SeqDigest):
             self._on_digest(ctx, sender, msg)
-        elif isinstance(msg, ClaimBatch):
-            self._merge(ctx, sender, msg)
+        elif isinstance(msg, Claim):
+            self._on_claim(ctx, sender, msg.source, msg.role, msg.value, msg.seq, msg.hops)
             self._after_merge(ctx)
         elif isinstance(msg, Final):
             self._heard_final.add(sender)
@@ -254,21 +277,22 @@ class RolesRobot(Protocol):
     def _on_claim(
         self, ctx: RobotContext, sender: int, s: int, r: int, v: float, q: int, hops: int
     ) -> None:
-        if sender in self._nb_dist:
-            nd = self._nb_dist[sender]
-            nd[s] = min(nd[s], hops)
-        self.dist[s] = min(self.dist[s], hops + 1)
-        if s == self.me or q <= self.seq[s]:
+        nd = self._nb_dist.get(sender)
+        if nd is not None and hops < nd[s]:
+            nd[s] = hops
+        if hops + 1 < self._dist[s]:
+            self._dist[s] = hops + 1
+        if s == self.me or q <= self._seq[s]:
             return  # our own claim coming back, a duplicate or a stale copy
         self._set_entry(s, r, v, q)
         self._changed_at = ctx.now
         self._relay(ctx, sender, s)
-        if self.params.reference and r == self.role[self.me] and v >= self.value[self.me]:
+        if self.params.reference and r == self._role[self.me] and v >= self._value[self.me]:
             self._yield(ctx)  # the reference tests only the incoming claim, with >=
 
     def _relay(self, ctx: RobotContext, sender: int, s: int) -> None:
         """Relay one accepted claim at once (the reference's per-claim relay)."""
-        mine = self.dist[s]
+        mine = self._dist[s]
         gradient = self.params.relay == "gradient"
         msg = self._claim(s)
         for k in self.neighbours:
@@ -276,65 +300,82 @@ class RolesRobot(Protocol):
                 continue  # k is not farther from the source than we are
             ctx.send(k, msg)
 
-    def _merge(self, ctx: RobotContext, sender: int, msg: ClaimBatch) -> None:
-        """Accept the newer entries of a batch, column-wise, and queue their relay."""
-        rows = msg.rows()
-        src, seq, hops = rows["s"], rows["q"], rows["h"]
+    def _merge(self, ctx: RobotContext, sender: int, msg: ClaimBatch) -> bool:
+        """Accept the newer entries of a batch and queue their relay; True if any was new.
+
+        :meth:`_set_entry` is inlined: this loop runs for every entry of every copy.
+        """
         nd = self._nb_dist.get(sender)
+        me, dist, seqs, roles, values = self.me, self._dist, self._seq, self._role, self._value
+        role_a, seq_a, count, ones = self.role, self.seq, self._count, self._ones
+        accepted = []
         if nd is not None:
-            nd[src] = np.minimum(nd[src], hops)
-        self.dist[src] = np.minimum(self.dist[src], hops + 1)
-        new = (src != self.me) & (seq > self.seq[src])
-        if not new.any():
-            return
-        s = src[new]
-        roles = rows["r"][new]
-        count = self.count
-        for o, r in zip(self.role[s].tolist(), roles.tolist(), strict=True):
-            if o >= 0:
-                count[o] -= 1  # few entries per batch: a loop beats bincount
-            count[r] += 1
-        self.role[s] = roles
-        self.value[s] = rows["v"][new]
-        self.seq[s] = seq[new]
+            for s, h in zip(msg.sources, msg.hops, strict=True):
+                if h < nd[s]:
+                    nd[s] = h
+        cols = (msg.sources, msg.roles, msg.seqs, msg.hops, msg.values)
+        for s, r, q, h, v in zip(*cols, strict=True):
+            if h + 1 < dist[s]:
+                dist[s] = h + 1
+            if q > seqs[s] and s != me:
+                old = roles[s]
+                if old >= 0:
+                    c = count[old]
+                    count[old] = c - 1
+                    ones += (c == 2) - (c == 1)
+                roles[s], values[s], seqs[s] = r, v, q
+                role_a[s], seq_a[s] = r, q
+                c = count[r]
+                count[r] = c + 1
+                ones += (c == 0) - (c == 1)
+                accepted.append(s)
+        self._ones = ones
+        if not accepted:
+            return False
         self._changed_at = ctx.now
         gradient = self.params.relay == "gradient"
-        for a, k in enumerate(self.neighbours):
+        for k, queue in zip(self.neighbours, self._pending, strict=True):
             if k == sender:
                 continue
-            self._pending[a, s[self._nb_dist[k][s] > self.dist[s]] if gradient else s] = True
+            if gradient:
+                nk = self._nb_dist[k]
+                for s in accepted:
+                    if nk[s] > dist[s]:
+                        queue.add(s)
+            else:
+                queue.update(accepted)
         self._arm_flush(ctx)
+        return True
 
     def _after_merge(self, ctx: RobotContext) -> None:
         if not self.params.reference:
             self._check(ctx)
-        elif not self.done and (self.count == 1).all():
+        elif not self.done and self.complete:
             self.done = True
             self.final_time = ctx.now
-            ctx.record("done", role=int(self.role[self.me]))
+            ctx.record("done", role=int(self._role[self.me]))
 
     def _check(self, ctx: RobotContext) -> None:
         """State-based conflict test: yield if a better claim holds our role in the view."""
         me = self.me
-        own = self.role[me]
-        if self.count[own] < 2:
+        own = self._role[me]
+        if self._count[own] < 2:
             return
-        mine = (float(self.value[me]), me)
+        mine, value = self._value[me], self._value
         for s in np.flatnonzero(self.role == own).tolist():
-            if s != me and rules.claim_beats(float(self.value[s]), s, *mine):
+            if s != me and rules.claim_beats(value[s], s, mine, me):
                 self._yield(ctx)
                 return
 
     def _yield(self, ctx: RobotContext) -> None:
         me = self.me
-        self.count[self.role[me]] -= 1  # our own role is not free to move to
-        taken = self.count > 0
-        taken[self.role[me]] = True
+        own = self._role[me]
+        taken = np.array(self._count) > 0
+        taken[own] = True  # our own role is not free to move to
         new = rules.best_free_role(self.pref, taken)
-        self.count[self.role[me]] += 1
         if new < 0:
             return  # cannot happen with N roles for N robots; keep the claim
-        self._set_entry(me, new, float(self.pref[new]), int(self.seq[me]) + 1)
+        self._set_entry(me, new, float(self.pref[new]), self._seq[me] + 1)
         self.yields += 1
         self._changed_at = ctx.now
         ctx.set_state(f"r{new}")
@@ -357,13 +398,13 @@ class RolesRobot(Protocol):
         theirs = msg.seqs()
         newer = np.flatnonzero(self.seq > theirs)
         if len(newer):
-            ctx.send(sender, self._batch(newer))
+            ctx.send(sender, self._batch(newer.tolist()))
 
     # -- finality -----------------------------------------------------------------------
     @property
     def complete(self) -> bool:
         """Whether the view is a full permutation (non-sticky)."""
-        return bool((self.count == 1).all())
+        return self._ones == len(self._count)
 
     def digest(self) -> int:
         """CRC of the view's roles and sequence numbers."""
@@ -389,8 +430,8 @@ class RolesRobot(Protocol):
     def _finish(self, ctx: RobotContext) -> None:
         self.final = True
         self.final_time = ctx.now
-        ctx.record("final", role=int(self.role[self.me]))
-        ctx.set_state(f"final{int(self.role[self.me])}")
+        ctx.record("final", role=self._role[self.me])
+        ctx.set_state(f"final{self._role[self.me]}")
         ctx.broadcast(Final(self.wave.k))
 
     def _spread_final(self, ctx: RobotContext) -> None:

@@ -92,7 +92,14 @@ def sharpening_multipliers(
         raise ValueError(f"d: sharpening needs at least 2 options, got {d}")
     lo = (delta / threshold) ** power / d
     hi = 2.0 / d - lo
-    return lo + np.arange(d) * ((hi - lo) / (d - 1))
+    ranks = _RANKS.get(d)
+    if ranks is None:
+        ranks = _RANKS[d] = np.arange(d)
+        ranks.flags.writeable = False
+    return lo + ranks * ((hi - lo) / (d - 1))
+
+
+_RANKS: dict[int, np.ndarray] = {}  # np.arange(d) by d (a memo, not state)
 
 
 def sharpen(
@@ -105,10 +112,10 @@ def sharpen(
     """
     if delta >= threshold:
         return p
-    order = np.argsort(p, kind="stable")
     out = np.array(p, dtype=float)
+    order = out.argsort(kind="stable")
     out[order] *= sharpening_multipliers(delta, len(p), threshold, power)
-    return out / out.sum()
+    return out / np.add.reduce(out)
 
 
 def equal_average(own: np.ndarray, neighbours: list[np.ndarray]) -> np.ndarray:
@@ -182,12 +189,59 @@ def consensus_update(
     tuple of (numpy.ndarray, bool)
         New distribution and whether it was sharpened.
     """
+    rows = np.array([own, *neighbours], dtype=float)
+    w = [own_weight, *weights] if not agree else None
+    return consensus_update_stacked(rows, agree, w, sharpen_allowed=sharpen_allowed)
+
+
+def consensus_update_stacked(
+    rows: np.ndarray,
+    agree: bool,
+    weights: list[float] | None,
+    *,
+    sharpen_allowed: bool = True,
+) -> tuple[np.ndarray, bool]:
+    """:func:`consensus_update` over the closed neighbourhood stacked in one array.
+
+    The sums run row by row in order (own row first), so the result is bit for bit that of
+    :func:`equal_average`, :func:`weighted_average` and :func:`l1_spread` on the same rows;
+    it only avoids building one small array per row (the asynchronous robots call it tens
+    of thousands of times per run).
+
+    Parameters
+    ----------
+    rows : numpy.ndarray
+        ``(k, d)``: the robot's distribution, then its neighbours' in ascending id order.
+    agree, sharpen_allowed : bool
+        As for :func:`consensus_update`.
+    weights : list of float or None
+        Weight of every row (own first) for the disagreeing branch; unused if ``agree``.
+
+    Returns
+    -------
+    (new distribution, whether it was sharpened)
+
+    Examples
+    --------
+    >>> rows = np.array([[0.6, 0.4], [0.7, 0.3]])
+    >>> new, sharpened = consensus_update_stacked(rows, True, None)
+    >>> sharpened, bool(new[0] > 0.65)
+    (True, True)
+    """
+    add = np.add.reduce  # the ufunc itself: same sums as .sum(), without the wrapper
     if not agree:
-        return weighted_average(own, own_weight, neighbours, weights), False
-    avg = equal_average(own, neighbours)
+        if weights is None:
+            raise ValueError("weights: the disagreeing branch needs one weight per row")
+        v = add(np.asarray(weights, dtype=float)[:, None] * rows, axis=0)
+        return v / add(v), False
+    v = add(rows, axis=0)
+    avg = v / add(v)
     if not sharpen_allowed:
         return avg, False
-    delta = l1_spread([np.asarray(own, dtype=float), *neighbours])
+    if len(rows) < 2:
+        delta = 0.0
+    else:
+        delta = float(np.maximum.reduce(add(np.abs(rows[:, None, :] - rows), axis=-1), axis=None))
     if delta >= SHARPEN_THRESHOLD:
         return avg, False
     return sharpen(avg, delta), True

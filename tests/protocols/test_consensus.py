@@ -114,7 +114,7 @@ def _fake(nbs: tuple[int, ...]) -> tuple[ConsensusRobot, FakeContext]:
 
 def _state(seq: int, version: int, p: tuple[float, float], decision: int) -> State:
     rep = GroupReport(decision, 0, 1, 0, 0, -1, 1, 1)
-    return State(seq, version, p, ((0, 0),), rep, -1)
+    return State(seq, version, p, {0: 0}, rep, -1)
 
 
 def test_update_only_on_new_information_and_sharpen_only_on_fresh():
@@ -138,7 +138,7 @@ def test_update_only_on_new_information_and_sharpen_only_on_fresh():
 
 def test_disagreeing_branch_weights_by_group_size():
     robot, ctx = _fake((1,))
-    msg = State(1, 0, (0.1, 0.9), ((0, 0),), GroupReport(1, 0, 1, 0, 0, -1, 9, 9), -1)
+    msg = State(1, 0, (0.1, 0.9), {0: 0}, GroupReport(1, 0, 1, 0, 0, -1, 9, 9), -1)
     robot.on_message(ctx, 1, msg)
     assert robot.decision == 1  # pulled to the bigger group's decision
     assert not robot.settled
