@@ -107,6 +107,9 @@ class World:
         self._epoch = 0
         self._memo: dict[tuple[int, float], list[tuple[int, float, float, float]]] = {}
         self._memo_epoch = 0
+        self._placed = 0  # teleports so far: they move robots without a velocity
+        self._last: list[tuple[float, float, int, list[tuple[int, float, float, float]]] | None]
+        self._last = [None] * self.n
 
     @property
     def moving(self) -> np.ndarray:
@@ -168,6 +171,7 @@ class World:
         self._x0[i], self._y0[i], self._t0[i] = float(x), float(y), t
         self._grid_time = -math.inf
         self._epoch += 1
+        self._placed += 1
         self.moved_since[i] = True
 
     # -- spatial index -----------------------------------------------------------------
@@ -210,7 +214,14 @@ class World:
             if found is None:
                 found = self._memo[key] = self._search(i, t, radius)
             return found
-        return self._search(i, t, radius)
+        # Moving swarm: a robot often senses and broadcasts at the same instant; positions
+        # at ``t`` do not change when velocities change at ``t``, so one search serves both.
+        last = self._last[i]
+        if last is not None and last[0] == t and last[1] == radius and last[2] == self._placed:
+            return last[3]
+        found = self._search(i, t, radius)
+        self._last[i] = (t, radius, self._placed, found)
+        return found
 
     def _search(self, i: int, t: float, radius: float) -> list[tuple[int, float, float, float]]:
         if radius > self._range:
