@@ -143,3 +143,10 @@ def test_snapshots_stop_when_the_run_is_quiescent():
     r = Simulation(cfg, lambda i: EchoMax(), seed=2).run(until=1000.0)
     assert r.stop_reason == "quiescent"
     assert r.snapshots[-1].time <= r.sim_time + 0.1
+
+
+def test_snapshots_and_predicate_checks_do_not_keep_each_other_alive():
+    cfg = SwarmConfig(robots=10, arena=(2.0, 2.0), dormant=(0.0, 0.5), snapshot_interval=0.1)
+    sim = Simulation(cfg, lambda i: EchoMax(), seed=2)
+    r = sim.run(until=1000.0, stop_when=lambda s: False, check_interval=0.05)
+    assert r.stop_reason == "quiescent" and r.sim_time < 10.0
