@@ -66,6 +66,9 @@ class ConsensusParams:
     eager_update : bool
         Update (and re-send) as soon as *every* neighbour has sent something new, instead of
         waiting for the next tick; ticks still update on partial news (liveness under loss).
+    senior_leader : bool
+        Group-size trees led by the member that changed decision least often (see
+        :class:`protocols.groupsize.GroupTree`): a growing group keeps its estimate.
     """
 
     decisions: int = 2
@@ -79,6 +82,7 @@ class ConsensusParams:
     root: int = 0
     eager_groups: bool = False
     eager_update: bool = True
+    senior_leader: bool = False
 
     def __post_init__(self) -> None:
         if self.decisions < 2:
@@ -101,6 +105,7 @@ class State:
     echo: dict[int, int]  # neighbour -> version of its distribution the sender holds
     group: Any  # GroupReport on a graph, ArcReport on a loop
     aborted: int
+    fixed: bool = False  # the sender's distribution will never change again (stubborn)
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,6 +168,8 @@ class ConsensusRobot(Protocol):
         self._to_learn: list[tuple[int, GroupReport]] = []  # reports not yet merged
         self._used: dict[int, int] = {}
         self._news = 0  # neighbours whose entry is newer than at our last update
+        self._fixed: set[int] = set()  # neighbours that told us they never change again
+        self._news_fixed = 0  # fixed neighbours among the news
         self._used_sharp: dict[int, int] = {}
         self._dirty = True
         self._tree_dirty = False
@@ -226,9 +233,15 @@ class ConsensusRobot(Protocol):
                 return  # an old or duplicated copy: nothing new in it
             old_v = last.version
         self._nb_msg[j] = msg  # its p is stacked when used: most are superseded first
+        if msg.fixed and j not in self._fixed:
+            self._fixed.add(j)
         if msg.version > old_v:
             if old_v <= self._used.get(j, -1):
-                self._news += 1  # j is newly ahead of what our last update used
+                # j is newly ahead of what our last update used
+                if j in self._fixed:
+                    self._news_fixed += 1
+                else:
+                    self._news += 1
             self._nb_rx[j] = ctx.now
         rep, old = msg.group, self._nb_group.get(j)
         # a sender whose report did not change sends the very same object: skip the compare
@@ -238,7 +251,9 @@ class ConsensusRobot(Protocol):
             self._nb_group[j] = rep
             self._to_learn.append((j, rep))
             self._tree_dirty = True
-        fresh_round = self.params.eager_update and self._news == len(self.neighbours)
+        # a full round: news from every neighbour whose distribution can still change
+        need = len(self.neighbours) - len(self._fixed)
+        fresh_round = self.params.eager_update and need > 0 and self._news >= need
         if msg.aborted > self._aborted:
             self._aborted = msg.aborted
             self._dirty = True
@@ -278,7 +293,9 @@ class ConsensusRobot(Protocol):
         # self.p is read-only and replaced, never changed in place (see _set_p); the echo
         # is a copy, so the message stays a snapshot of what we knew when we sent it
         echo = {j: m.version for j, m in self._nb_msg.items()}
-        ctx.broadcast(State(self._seq, self.version, self.p, echo, self.tree.report, self._aborted))
+        fixed = self.frozen_by_stubborn
+        report = self.tree.report
+        ctx.broadcast(State(self._seq, self.version, self.p, echo, report, self._aborted, fixed))
         self._dirty = False
         self._ticks_quiet = 0
 
@@ -293,7 +310,7 @@ class ConsensusRobot(Protocol):
         if self.stubborn is not None and self.updates >= self.stubborn[1] and not self.frozen:
             self._set_p(ctx, rules.force_option(self.p, self.stubborn[0]))
             self.frozen_by_stubborn = True  # from now on it never updates (spec 2.7)
-        if self._news == 0:
+        if self._news == 0 and self._news_fixed == 0:
             return  # rule (i): nothing new
         nb_msg = self._nb_msg
         if self.frozen or len(nb_msg) < len(nbs):
@@ -303,9 +320,11 @@ class ConsensusRobot(Protocol):
         assert self.tree is not None
         stack = np.array([self.p, *self._rows(nbs)], dtype=float)
         agree = self._all_agree(nbs)
-        nb_rx, used_sharp, limit = self._nb_rx, self._used_sharp, prm.fresh
+        nb_rx, used_sharp, limit, fixed = self._nb_rx, self._used_sharp, prm.fresh, self._fixed
+        # rule (ii); a fixed neighbour's entry is its value for good, so never stale
         fresh = all(
-            nb_msg[j].version > used_sharp.get(j, -1) and now - nb_rx[j] <= limit for j in nbs
+            j in fixed or (nb_msg[j].version > used_sharp.get(j, -1) and now - nb_rx[j] <= limit)
+            for j in nbs
         )
         weights = None
         if not agree:
@@ -315,7 +334,7 @@ class ConsensusRobot(Protocol):
             stack, agree, weights, sharpen_allowed=fresh
         )
         self._used = {j: nb_msg[j].version for j in nbs}
-        self._news = 0
+        self._news = self._news_fixed = 0
         if sharpened:
             self._used_sharp = dict(self._used)
             self.sharpenings += 1
@@ -330,7 +349,7 @@ class ConsensusRobot(Protocol):
 
     def _new_estimator(self, ctx: RobotContext) -> Any:
         """The group-size estimator (a leader tree on a general graph)."""
-        return GroupTree(ctx.id, ctx.config.robots)
+        return GroupTree(ctx.id, ctx.config.robots, self.params.senior_leader)
 
     def _rows(self, nbs: tuple[int, ...]) -> list[Any]:
         """Neighbour distributions as the update uses them (rows of one stacked array)."""

@@ -48,13 +48,16 @@ class GroupTree:
         The robot's id.
     n_robots : int
         Number of robots N (a design parameter every robot knows).
+    senior : bool
+        Lead by seniority: the lowest ``(decision epoch, id)`` instead of the lowest id.
     """
 
-    __slots__ = ("me", "n", "known_epoch", "news", "report")
+    __slots__ = ("me", "n", "senior", "known_epoch", "news", "report")
 
-    def __init__(self, me: int, n_robots: int) -> None:
+    def __init__(self, me: int, n_robots: int, senior: bool = False) -> None:
         self.me = me
         self.n = n_robots
+        self.senior = senior
         self.known_epoch: dict[int, int] = {}
         self.news: list[tuple[int, int]] = []
         self.report = GroupReport(-1, 0, me, 0, 0, -1, 1, 1)
@@ -98,10 +101,15 @@ class GroupTree:
         best = (me, epoch, 0, -1)  # (leader, leader_epoch, hops, parent)
         n = self.n
         same = [(j, r) for j, r in sorted(reports.items()) if r.decision == decision]
+        # senior: the leader is the member that changed its decision least often (then the
+        # smallest id), so robots flickering at a group's border never lead it
+        key = (epoch if self.senior else 0, me, 0, -1)
         for j, r in same:
             if r.hops + 1 >= n or r.leader == me or self._stale(r.leader, r.leader_epoch):
                 continue
-            if (r.leader, r.hops + 1, j) < (best[0], best[2], best[3]):
+            cand = (r.leader_epoch if self.senior else 0, r.leader, r.hops + 1, j)
+            if cand < key:
+                key = cand
                 best = (r.leader, r.leader_epoch, r.hops + 1, j)
         leader, lepoch, hops, parent = best
         sub = 1

@@ -87,22 +87,36 @@ def test_survives_heavy_loss_and_duplication():
 
 def test_committed_stubborn_minority_reverses_the_decision():
     # the spec's experiment 2.7 on 100-3: forced top-right nodes, then 20 stubborn nodes that
-    # commit to option 1 after their 5th update. Asynchronously it reverses the decision in
-    # about half the seeds (3 of seeds 0-5); in the others the swarm stalls 78:22 and never
-    # commits (stubborn robots never yield), so no robot ever commits to another option.
+    # commit to option 1 after their 5th update. With min-id leaders the growing stubborn
+    # group's size estimate collapses each time a low-id border robot joins and leaves it
+    # (median estimate 4 of 39 members), so half the seeds stalled 77:23; senior leaders
+    # keep it, and the minority wins on every seed, as in the lock-step reference (50/50).
     pl = place_network(load_network("100-3"))
     forced = dict.fromkeys((22, 34, 36, 50, 57, 61, 72, 87, 91, 92), 0)
     stubborn_ids = (8, 9, 20, 22, 24, 27, 34, 36, 44, 45, 50, 52, 57, 61, 67, 72, 77, 87, 91, 92)
-    outcomes = []
-    for seed in (0, 1, 2):
+    params = ConsensusParams(decisions=30, senior_leader=True)
+    for seed in (0, 1, 3, 5):  # 0, 3 and 5 stalled with min-id leaders
         initial = rules.initial_preferences(np.random.default_rng(seed), 100, 30, forced)
         stub = dict.fromkeys(stubborn_ids, (1, 5))
         summary, *_ = run_consensus_sim(
-            pl, ConsensusParams(decisions=30), seed=seed, initial=initial, stubborn=stub, until=4.0
+            pl, params, seed=seed, initial=initial, stubborn=stub, until=20.0
         )
         assert not summary["early_commit"]
-        outcomes.append(summary["decision"])
-    assert outcomes == [None, 1, 1]
+        assert summary["agreement"] and summary["decision"] == 1, seed
+
+
+def test_fixed_neighbour_counts_as_fresh():
+    # a stubborn neighbour says its distribution is final: its entry never goes stale, so
+    # it neither blocks sharpening (rule ii) nor counts as news twice (rule i)
+    robot, ctx = _fake((1,))
+    rep = GroupReport(0, 0, 1, 0, 0, -1, 1, 1)
+    robot.on_message(ctx, 1, State(1, 0, (0.62, 0.38), {0: 0}, rep, -1, True))
+    assert robot.updates == 0  # no neighbour can still change: no eager round
+    robot.on_tick(ctx)
+    assert robot.updates == 1 and robot.sharpenings == 1
+    robot.on_message(ctx, 1, State(2, 0, (0.62, 0.38), {0: 1}, rep, -1, True))
+    robot.on_tick(ctx)
+    assert robot.updates == 1  # nothing new
 
 
 def _fake(nbs: tuple[int, ...]) -> tuple[ConsensusRobot, FakeContext]:
