@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -119,8 +119,14 @@ def run_many(
         pool = executor if executor is not None else ProcessPoolExecutor(max_workers)
         try:
             futures = [pool.submit(_run_batch, task, b, str(out)) for b in batches]
-            for f in futures:
-                f.result()  # re-raises a task's error; finished files stay for the resume
+            try:
+                for f in futures:
+                    f.result()  # re-raises a task's error; finished files stay for the resume
+            except BaseException:
+                for f in futures:
+                    f.cancel()  # what has not started will run on resume
+                wait(futures)  # what has started finishes (atomically) or fails
+                raise
         finally:
             if own:
                 pool.shutdown()

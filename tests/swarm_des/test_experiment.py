@@ -40,10 +40,13 @@ def test_interrupted_sweep_resumes(tmp_path):
     CALLS.clear()
     with pytest.raises(RuntimeError, match="injected"):
         run_many(gossip_task, specs(fail_at=2), tmp_path, executor=ThreadPoolExecutor(1))
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["g0.json", "g1.json"]
+    done = sorted(p.name for p in tmp_path.iterdir())
+    assert {"g0.json", "g1.json"} <= set(done) and "g2.json" not in done
+    assert all(name.endswith(".json") and not name.startswith(".") for name in done)
     CALLS.clear()
     got = run_many(gossip_task, specs(), tmp_path, executor=ThreadPoolExecutor(1))
-    assert CALLS == ["g2", "g3"]  # only the runs that had not finished
+    expect = [k for k in ("g0", "g1", "g2", "g3") if f"{k}.json" not in done]
+    assert CALLS == expect  # only the runs that had not finished
     assert sorted(got) == ["g0", "g1", "g2", "g3"]
 
 
