@@ -32,6 +32,7 @@ from protocols.base import Protocol
 from protocols.echo_wave import EchoWave
 from protocols.groupsize import GroupReport, GroupTree
 from protocols.reliable import ReliableLinks
+from protocols.silence import SilenceWatch
 from swarm_des.robot import RobotContext
 
 __all__ = ["Commit", "ConsensusParams", "ConsensusRobot", "State"]
@@ -69,6 +70,11 @@ class ConsensusParams:
     senior_leader : bool
         Group-size trees led by the member that changed decision least often (see
         :class:`protocols.groupsize.GroupTree`): a growing group keeps its estimate.
+    silence : float
+        A neighbour not heard from for this long (seconds; state heartbeats come every
+        ``heartbeat`` ticks) is presumed crashed: dropped from the rule, the group tree and
+        the waves (a wave waiting for it fails and is retried without it); it is taken back
+        if it speaks again. 0 = never. A partition longer than this looks like a crash.
     """
 
     decisions: int = 2
@@ -83,6 +89,7 @@ class ConsensusParams:
     eager_groups: bool = False
     eager_update: bool = True
     senior_leader: bool = False
+    silence: float = 3.0
 
     def __post_init__(self) -> None:
         if self.decisions < 2:
@@ -180,6 +187,7 @@ class ConsensusRobot(Protocol):
         self._settled_since = math.inf
         self._heard_commit: set[int] = set()
         self.tree: GroupTree | None = None
+        self.silence = SilenceWatch(params.silence)  # neighbours presumed crashed
         self.links = ReliableLinks(params.rto)
         self.wave = EchoWave(self.links, self._vote, self._decide)
 
@@ -203,6 +211,8 @@ class ConsensusRobot(Protocol):
         if self.committed >= 0:
             self._spread_commit(ctx)
             return
+        for j in self.silence.silent(self.neighbours, ctx.now):
+            self._drop(ctx, j)
         self._refresh_tree()
         self._update(ctx)
         self._maybe_start_wave(ctx)
@@ -212,6 +222,8 @@ class ConsensusRobot(Protocol):
 
     # -- messages -----------------------------------------------------------------------
     def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+        if self.silence.heard(sender, ctx.now):
+            self._readmit(ctx, sender)
         if isinstance(msg, State):
             self._on_state(ctx, sender, msg)
         elif isinstance(msg, Commit):
@@ -298,6 +310,41 @@ class ConsensusRobot(Protocol):
         ctx.broadcast(State(self._seq, self.version, self.p, echo, report, self._aborted, fixed))
         self._dirty = False
         self._ticks_quiet = 0
+
+    # -- crash detection ----------------------------------------------------------------
+    def _drop(self, ctx: RobotContext, j: int) -> None:
+        """Presume neighbour j crashed: forget it everywhere (the rule, tree, waves)."""
+        self._set_neighbours(tuple(k for k in self.neighbours if k != j))
+        self.wave.drop(ctx, j)
+        self.links.forget(j)
+        for table in (self._nb_msg, self._nb_group, self._nb_rx, self._used):
+            table.pop(j, None)
+        self._fixed.discard(j)
+        self._recount_news()
+        self._tree_dirty = self._dirty = True
+        ctx.record("presumed_crashed", neighbour=j)
+
+    def _readmit(self, ctx: RobotContext, j: int) -> None:
+        """A dropped neighbour spoke again: it was slow, not crashed."""
+        self._set_neighbours(tuple(sorted((*self.neighbours, j))))
+        if self.wave.active:
+            self.wave.ok = False  # it may have missed this wave: vote it down, retry later
+        ctx.record("readmitted", neighbour=j)
+
+    def _set_neighbours(self, nbs: tuple[int, ...]) -> None:
+        self.neighbours = nbs
+        self.wave.neighbours = nbs
+
+    def _recount_news(self) -> None:
+        used, fixed = self._used, self._fixed
+        self._news = self._news_fixed = 0
+        for k in self.neighbours:
+            m = self._nb_msg.get(k)
+            if m is not None and m.version > used.get(k, -1):
+                if k in fixed:
+                    self._news_fixed += 1
+                else:
+                    self._news += 1
 
     # -- the consensus rule -------------------------------------------------------------
     @property

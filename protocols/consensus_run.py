@@ -45,9 +45,10 @@ class AgreementWatch(Observer):
 
     def on_event(self, sim: Simulation, event: TraceEvent) -> None:
         if event.kind == "commit":
-            # exact check at the instant of every commit: nobody's argmax may differ
+            # exact check at the instant of every commit: no live robot's argmax may differ
             decision = event.get("decision")
-            if any(r.decision != decision for r in sim.protocols):
+            live = (r for r, rb in zip(sim.protocols, sim.robots, strict=True) if not rb.crashed)
+            if any(r.decision != decision for r in live):
                 self.early_commit = True
             return
         if event.kind != "state" or not math.isnan(self.first):
@@ -78,11 +79,11 @@ class ConsensusMetrics:
 
     def sample(self, sim: Simulation, edges: np.ndarray) -> None:
         """Measure the swarm now."""
-        robots = sim.protocols
+        robots = [r for r, rb in zip(sim.protocols, sim.robots, strict=True) if not rb.crashed]
         dec = np.array([r.decision for r in robots])
         if (dec < 0).any():
             return  # not every robot has started yet
-        _, count = group_sizes(edges, dec)
+        _, count = group_sizes(edges, np.array([r.decision for r in sim.protocols]))
         self.times.append(sim.now)
         self.groups.append(count)
         self.entropy_sum.append(float(sum(rules.entropy(r.p) for r in robots if r.p is not None)))
@@ -131,18 +132,19 @@ def run_consensus_sim(
 
     def observe(s: Simulation) -> bool:
         metrics.sample(s, edges)
-        return all(r.committed >= 0 for r in s.protocols)
+        return all(r.committed >= 0 for r in _live(s))
 
     start = time.perf_counter()
     result = sim.run(until=until, stop_when=observe, progress=progress)
     wall = time.perf_counter() - start
-    robots = sim.protocols
+    robots = _live(sim)  # crashed robots are out of the agreement (crash-stop faults)
     done = all(r.committed >= 0 for r in robots)
     decisions = {r.committed for r in robots}
     commit_time = max(r.commit_time for r in robots) if done else math.nan
     metrics.first_agreement_time = watch.first
     summary = {
-        "robots": len(robots),
+        "robots": len(sim.protocols),
+        "crashed": len(sim.protocols) - len(robots),
         "decisions": params.decisions,
         "seed": seed,
         "mode": "async",
@@ -160,6 +162,11 @@ def run_consensus_sim(
         "wall_s": round(wall, 6),
     }
     return summary, sim, result, metrics
+
+
+def _live(sim: Simulation) -> list[ConsensusRobot]:
+    """The robots that have not crashed (observer side)."""
+    return [r for r, rb in zip(sim.protocols, sim.robots, strict=True) if not rb.crashed]
 
 
 def _num(x: float) -> float | None:

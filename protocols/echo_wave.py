@@ -123,6 +123,15 @@ class EchoWave:
             return True
         return False
 
+    def drop(self, ctx: RobotContext, j: int) -> None:
+        """Neighbour j is presumed crashed: stop waiting for it. If it owed us an echo, its
+        subtree's votes are lost, so this wave fails (the root retries without it)."""
+        self.neighbours = tuple(k for k in self.neighbours if k != j)
+        if self.active and j in self.pending:
+            self.pending.discard(j)
+            self.ok = False
+            self._maybe_finish(ctx)
+
     def _maybe_finish(self, ctx: RobotContext) -> None:
         if self.pending or self.echoed:
             return

@@ -88,6 +88,10 @@ class ReliableLinks:
                     self.retransmissions += 1
                     ctx.send(to, Data(seq, payload))
 
+    def forget(self, to: int) -> None:
+        """Stop retransmitting to ``to`` (presumed crashed)."""
+        self._pending.pop(to, None)
+
     @property
     def idle(self) -> bool:
         """Whether every frame sent has been acknowledged."""

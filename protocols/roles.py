@@ -37,6 +37,7 @@ from protocols import rules
 from protocols.base import Protocol
 from protocols.echo_wave import EchoWave
 from protocols.reliable import ReliableLinks
+from protocols.silence import SilenceWatch
 from swarm_des.robot import RobotContext
 
 __all__ = ["Claim", "ClaimBatch", "Final", "RolesParams", "RolesRobot", "SeqDigest"]
@@ -65,6 +66,10 @@ class RolesParams:
         Wait this long after a failed wave.
     root : int
         The robot that starts finality waves.
+    silence : float
+        A neighbour silent this long (seconds; digests come every ``gossip`` ticks) is
+        presumed crashed (:class:`protocols.silence.SilenceWatch`): no more relays to it,
+        and a finality wave waiting for it fails and is retried without it. 0 = never.
     """
 
     reference: bool = False
@@ -75,6 +80,7 @@ class RolesParams:
     rto: float = 0.06
     wave_backoff: float = 0.2
     root: int = 0
+    silence: float = 3.0
 
     def __post_init__(self) -> None:
         if self.relay not in ("gradient", "flood"):
@@ -169,6 +175,7 @@ class RolesRobot(Protocol):
         self._ticks = 0
         self._next_wave = 0.0
         self._heard_final: set[int] = set()
+        self.silence = SilenceWatch(0.0 if params.reference else params.silence)
         self.links = ReliableLinks(params.rto)
         self.wave = EchoWave(self.links, self._vote, self._decide)
 
@@ -191,7 +198,7 @@ class RolesRobot(Protocol):
         self._dist = [n + 1] * n  # our hops from every source, learned from copies
         self._dist[me] = 0
         self._nb_dist = {k: [n + 1] * n for k in self.neighbours}
-        self._pending: list[set[int]] = [set() for _ in self.neighbours]  # relay queues
+        self._pending = {k: set() for k in self.neighbours}  # relay queue per neighbour
         r0 = int(np.argmax(self.pref))
         self._set_entry(me, r0, float(self.pref[r0]), 0)
         ctx.set_state(f"r{r0}")
@@ -217,8 +224,8 @@ class RolesRobot(Protocol):
             for k in self.neighbours:
                 ctx.send(k, self._claim(self.me))
             return
-        for queue in self._pending:
-            queue.add(self.me)
+        for k in self.neighbours:
+            self._pending[k].add(self.me)
         self._arm_flush(ctx)
 
     def _arm_flush(self, ctx: RobotContext) -> None:
@@ -244,7 +251,8 @@ class RolesRobot(Protocol):
             return
         gradient = self.params.relay == "gradient"
         me, dist = self.me, self._dist
-        for k, queue in zip(self.neighbours, self._pending, strict=True):
+        for k in self.neighbours:
+            queue = self._pending[k]
             if not queue:
                 continue
             srcs = sorted(queue)
@@ -257,6 +265,11 @@ class RolesRobot(Protocol):
                 ctx.send(k, self._batch(srcs))
 
     def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+        if self.silence.heard(sender, ctx.now):
+            self._set_neighbours(tuple(sorted((*self.neighbours, sender))))
+            if self.wave.active:
+                self.wave.ok = False  # it may have missed this wave: vote it down
+            ctx.record("readmitted", neighbour=sender)
         if isinstance(msg, ClaimBatch):
             if self._merge(ctx, sender, msg) or self.params.reference:
                 self._after_merge(ctx)  # the view is unchanged otherwise: nothing to check
@@ -334,9 +347,10 @@ class RolesRobot(Protocol):
             return False
         self._changed_at = ctx.now
         gradient = self.params.relay == "gradient"
-        for k, queue in zip(self.neighbours, self._pending, strict=True):
+        for k in self.neighbours:
             if k == sender:
                 continue
+            queue = self._pending[k]
             if gradient:
                 nk = self._nb_dist[k]
                 for s in accepted:
@@ -387,10 +401,24 @@ class RolesRobot(Protocol):
         if self.final:
             self._spread_final(ctx)
             return
+        for j in self.silence.silent(self.neighbours, ctx.now):
+            self._drop(ctx, j)
         self._ticks += 1
         if self.params.gossip and self._ticks % self.params.gossip == 0:
             ctx.broadcast(SeqDigest(self.seq.tobytes()))
         self._maybe_start_wave(ctx)
+
+    def _drop(self, ctx: RobotContext, j: int) -> None:
+        """Presume neighbour j crashed: stop relaying to it and waiting for it."""
+        self._set_neighbours(tuple(k for k in self.neighbours if k != j))
+        self._pending[j].clear()
+        self.wave.drop(ctx, j)
+        self.links.forget(j)
+        ctx.record("presumed_crashed", neighbour=j)
+
+    def _set_neighbours(self, nbs: tuple[int, ...]) -> None:
+        self.neighbours = nbs
+        self.wave.neighbours = nbs
 
     def _on_digest(self, ctx: RobotContext, sender: int, msg: SeqDigest) -> None:
         if self.params.reference:

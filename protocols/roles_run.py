@@ -18,8 +18,13 @@ from swarm_des.simulation import Simulation
 __all__ = ["check_assignment", "run_roles_sim"]
 
 
-def check_assignment(robots: list[RolesRobot]) -> tuple[bool, bool, int]:
+def check_assignment(
+    robots: list[RolesRobot], live: list[bool] | None = None
+) -> tuple[bool, bool, int]:
     """Observer check of a role assignment.
+
+    ``live[i]`` False marks a crashed robot: its role still counts (everyone's view holds
+    its last claim), its own frozen view does not.
 
     Returns
     -------
@@ -34,7 +39,8 @@ def check_assignment(robots: list[RolesRobot]) -> tuple[bool, bool, int]:
     n = len(robots)
     counts = np.bincount(own[own >= 0], minlength=n)
     bijection = bool((counts == 1).all())
-    consistent = all((r.role == own).all() for r in robots)
+    alive = live if live is not None else [True] * n
+    consistent = all((r.role == own).all() for r, a in zip(robots, alive, strict=True) if a)
     return bijection, consistent, int((counts > 1).sum())
 
 
@@ -65,7 +71,7 @@ def run_roles_sim(
     sim = Simulation(cfg, factory, seed=seed, positions=placement.positions)
 
     def all_final(s: Simulation) -> bool:
-        return all(r.final for r in s.protocols)
+        return all(r.final for r, rb in zip(s.protocols, s.robots, strict=True) if not rb.crashed)
 
     start = time.perf_counter()
     if params.reference:
@@ -74,16 +80,19 @@ def run_roles_sim(
         result = sim.run(until=until, stop_when=all_final, progress=progress)
     wall = time.perf_counter() - start
     robots = sim.protocols
-    bijection, consistent, duplicated = check_assignment(robots)
+    alive = [not rb.crashed for rb in sim.robots]
+    bijection, consistent, duplicated = check_assignment(robots, alive)
     if params.reference:
         finished = all(r.done for r in robots)
     else:
-        finished = all(r.final for r in robots)
-    final_time = max(r.final_time for r in robots) if finished else math.nan
+        finished = all(r.final for r, a in zip(robots, alive, strict=True) if a)
+    final_times = [r.final_time for r, a in zip(robots, alive, strict=True) if a]
+    final_time = max(final_times) if finished else math.nan
     m = result.metrics
     summary = {
         "robots": len(robots),
         "seed": seed,
+        "crashed": alive.count(False),
         "mode": "reference" if params.reference else "default",
         "bijection": bijection,
         "views_consistent": consistent,

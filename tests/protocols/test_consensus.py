@@ -187,3 +187,29 @@ def test_observer_catches_a_protocol_that_commits_early():
         pl, ConsensusParams(decisions=30), seed=0, robot_type=_HastyRobot, until=20.0
     )
     assert summary["early_commit"] or not summary["agreement"]
+
+
+@pytest.mark.parametrize("crash_at", [0.3, 0.8, 1.2])
+def test_a_crashed_neighbour_is_dropped_and_the_others_commit(crash_at):
+    # robot 1 (a neighbour of the wave root, not a cut vertex of 30-1) crashes before the
+    # commit: at 0.8 s and 1.2 s the first wave is already waiting for its echo. Without
+    # crash detection nobody ever commits; with it the wave that lost robot 1 fails and
+    # the retry, without robot 1, commits every live robot to one decision.
+    from swarm_des.config import Crash, FaultConfig
+
+    pl = place_network(load_network("30-1"))
+    faults = FaultConfig(crashes=(Crash(robot=1, time=crash_at),))
+    cfg = consensus_config(pl, faults=faults)
+    summary, _, result, _ = run_consensus_sim(
+        pl, ConsensusParams(decisions=3), seed=1, config=cfg, until=30.0
+    )
+    assert summary["crashed"] == 1
+    assert summary["agreement"] and not summary["early_commit"]
+    assert summary["commit_time"] < 3.0 + 3.0 + 2.0  # silence + wave fallback + slack
+    dropped = {e.get("neighbour") for e in result.trace if e.kind == "presumed_crashed"}
+    assert dropped == {1}
+    if crash_at == 0.8:
+        blocked, *_ = run_consensus_sim(
+            pl, ConsensusParams(decisions=3, silence=0.0), seed=1, config=cfg, until=10.0
+        )
+        assert not blocked["agreement"]  # the old behaviour: the wave waits for ever

@@ -106,3 +106,20 @@ def test_partition_delays_but_never_breaks_the_bijection(pl30):
     summary, *_ = run_roles_sim(pl30, RolesParams(), seed=3, config=cfg)
     _ok(summary)
     assert summary["final_time"] >= 2.0
+
+
+@pytest.mark.parametrize("crash_at", [0.2, 0.5])
+def test_a_crashed_neighbour_is_dropped_and_finality_is_reached(pl30, crash_at):
+    # robot 1, a neighbour of the wave root, crashes before finality: its last claim stays
+    # in every view (so the bijection holds), the first wave fails when the root presumes
+    # it crashed and the retry, without it, makes every live robot final
+    from swarm_des.config import Crash, FaultConfig
+
+    cfg = consensus_config(pl30, faults=FaultConfig(crashes=(Crash(robot=1, time=crash_at),)))
+    summary, _, result = run_roles_sim(pl30, RolesParams(), seed=1, config=cfg, until=20.0)
+    assert summary["crashed"] == 1
+    assert summary["bijection"] and summary["views_consistent"] and summary["finished"]
+    assert summary["final_time"] < 3.0 + 2.0  # silence + slack
+    assert {e.get("neighbour") for e in result.trace if e.kind == "presumed_crashed"} == {1}
+    blocked, *_ = run_roles_sim(pl30, RolesParams(silence=0.0), seed=1, config=cfg, until=8.0)
+    assert not blocked["finished"]  # without crash detection the wave waits for ever
