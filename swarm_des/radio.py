@@ -121,6 +121,7 @@ class Radio:
         self.duplication = config.radio.duplication
         self.latency = parse_latency(config.radio.latency)
         self.partitions = config.faults.partitions
+        self._faultless = not (self.loss or self.duplication or self.partitions)
         self._uniform = BufferedUniform(rng)
         self._lat_rng = rng
         self._lat_buf: list[float] = []
@@ -145,9 +146,15 @@ class Radio:
         found = self.world.within(sender, now, self.range)
         kind = self._count_send(msg, len(found))
         send = _Send(self._new_id(), kind, sender, msg, now)
-        copy = self._copy
-        for f in found:
-            copy(send, f[0])
+        if self._faultless:  # the common case, kept free of per-copy fault checks
+            self.counters.in_flight += len(found)
+            env, arrive, latency = self.env, self._arrive, self._latency
+            for f in found:
+                _Delivery(env, latency(), arrive, send, f[0], False)
+        else:
+            copy = self._copy
+            for f in found:
+                copy(send, f[0])
         return len(found)
 
     def unicast(self, sender: int, receiver: int, msg: Any) -> bool:

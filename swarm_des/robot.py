@@ -150,7 +150,7 @@ class RobotContext:
         if found and (cfg.range_noise or cfg.bearing_noise):
             val = self._noisy(found)
         else:
-            val = tuple([Neighbour(j, dx, dy, math.sqrt(d2)) for j, dx, dy, d2 in found])
+            val = tuple(map(Neighbour._make, found))
         self._sense_t, self._sense_val = now, val
         return val
 

@@ -12,6 +12,7 @@ Examples
 
 from __future__ import annotations
 
+import gc
 import time as wallclock
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -239,6 +240,14 @@ class Simulation:
         next_report = start + 1.0
         reason = "quiescent"
         queue = env._queue  # simpy's event heap: its length tells when only housekeeping is left
+        # A run allocates small short-lived objects at a high rate and frees them by
+        # reference counting. With the default thresholds the cyclic collector then runs
+        # every few hundred allocations and keeps rescanning thousands of robots: sensing
+        # at 10,000 robots cost 2.5x that at 100 (bench/kernel.py). Freezing what exists
+        # and collecting the young generation less often brings it to about 1.3x.
+        thresholds = gc.get_threshold()
+        gc.set_threshold(max(thresholds[0], 10_000), *thresholds[1:])
+        gc.freeze()
         try:
             while len(queue) > self._housekeeping:
                 step()
@@ -253,6 +262,9 @@ class Simulation:
         except _Stop as stop:
             events += 1
             reason = stop.reason
+        finally:
+            gc.unfreeze()
+            gc.set_threshold(*thresholds)
         wall_s = wallclock.perf_counter() - start
         result = RunResult(
             config=self.config,

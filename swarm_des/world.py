@@ -13,6 +13,7 @@ built, so a query costs O(robots nearby) and a rebuild O(N); static swarms never
 from __future__ import annotations
 
 import math
+from array import array
 from typing import NamedTuple
 
 import numpy as np
@@ -85,14 +86,14 @@ class World:
         self.n = len(pos)
         self.width, self.height = float(arena[0]), float(arena[1])
         self.max_speed = float(max_speed)
-        self._x0: list[float] = pos[:, 0].tolist()
-        self._y0: list[float] = pos[:, 1].tolist()
-        self._t0: list[float] = [0.0] * self.n
-        self._vx: list[float] = [0.0] * self.n
-        self._vy: list[float] = [0.0] * self.n
+        self._x0 = array("d", pos[:, 0].tolist())
+        self._y0 = array("d", pos[:, 1].tolist())
+        self._t0 = array("d", bytes(8 * self.n))
+        self._vx = array("d", bytes(8 * self.n))
+        self._vy = array("d", bytes(8 * self.n))
         self._moving = np.zeros(self.n, dtype=bool)
         self._range = float(cell_range)
-        self._slack = 0.25 * self._range
+        self._slack = 0.1 * self._range
         self._cell = self._range + 2.0 * self._slack
         self._grid: dict[int, list[int]] = {}
         self._grid_time = -math.inf
@@ -127,8 +128,8 @@ class World:
 
     def positions(self, t: float, idx: np.ndarray | None = None) -> np.ndarray:
         """Exact positions at time ``t`` of all robots, or of the robots ``idx``."""
-        x0, y0 = np.array(self._x0), np.array(self._y0)
-        t0, vx, vy = np.array(self._t0), np.array(self._vx), np.array(self._vy)
+        x0, y0 = np.frombuffer(self._x0), np.frombuffer(self._y0)
+        t0, vx, vy = np.frombuffer(self._t0), np.frombuffer(self._vx), np.frombuffer(self._vy)
         if idx is not None:
             x0, y0, t0, vx, vy = x0[idx], y0[idx], t0[idx], vx[idx], vy[idx]
         dt = t - t0
@@ -200,8 +201,8 @@ class World:
 
         Returns
         -------
-        list of (id, dx, dy, d2)
-            Relative position (other minus self) and squared distance.
+        list of (id, dx, dy, dist)
+            Relative position (other minus self) and distance.
 
         ``radius`` must not exceed the ``cell_range`` the world was built with.
         """
@@ -254,7 +255,7 @@ class World:
                     dy -= y
                     d2 = dx * dx + dy * dy
                     if d2 <= r2 and j != i:
-                        out.append((j, dx, dy, d2))
+                        out.append((j, dx, dy, math.sqrt(d2)))
         out.sort()
         return out
 
