@@ -17,7 +17,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from simpy.events import Timeout
+from simpy.events import NORMAL, Event, Timeout
 
 from swarm_des.errors import ProtocolError
 from swarm_des.world import Neighbour, Wall
@@ -35,16 +35,30 @@ def _noop(*_args: Any) -> None:
     return None
 
 
-class Timer:
-    """Handle of a pending timer; :meth:`cancel` stops it from firing."""
+class Timer(Event):
+    """Handle of a pending timer; :meth:`cancel` stops it from firing.
 
-    __slots__ = ("name", "data", "due", "cancelled")
+    The handle is itself the scheduled simpy event (triggered, with the robot as its one
+    callback), so a timer costs one event and no closure.
+    """
 
-    def __init__(self, name: str, data: Any, due: float) -> None:
+    def __init__(
+        self,
+        env: simpy.Environment,
+        name: str,
+        data: Any,
+        delay: float,
+        callback: Callable[[Timer], None],
+    ) -> None:
+        self.env = env
+        self.callbacks = [callback]
+        self._value = None
+        self._ok = True
         self.name = name
         self.data = data
-        self.due = due
+        self.due = env.now + delay
         self.cancelled = False
+        env.schedule(self, NORMAL, delay)
 
     def cancel(self) -> None:
         """Stop the timer from firing (idempotent)."""
@@ -199,9 +213,8 @@ class RobotContext:
         old = self._timers.get(name)
         if old is not None:
             old.cancel()
-        timer = Timer(name, data, self._env.now + delay)
+        timer = Timer(self._env, name, data, delay, self._fire)
         self._timers[name] = timer
-        Timeout(self._env, delay).callbacks.append(lambda _e: self._fire(timer))
         return timer
 
     def cancel_timer(self, name: str) -> bool:
