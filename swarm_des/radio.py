@@ -130,6 +130,7 @@ class Radio:
         self.counters = MessageCounters()
         self.log: list[DeliveryRecord] | None = [] if log else None
         self._next_id = 0
+        self._kinds: dict[type, dict[str, int]] = {}  # per message class, skips the name
 
     def _latency(self) -> float:
         i = self._lat_i
@@ -168,7 +169,11 @@ class Radio:
         if receiver == sender or dx * dx + dy * dy > self.range * self.range:
             self._lose(send, receiver, "range", False)
             return False
-        self._copy(send, receiver)
+        if self._faultless:
+            self.counters.in_flight += 1
+            _Delivery(self.env, self._latency(), self._arrive, send, receiver, False)
+        else:
+            self._copy(send, receiver)
         return True
 
     def _new_id(self) -> int:
@@ -177,7 +182,9 @@ class Radio:
 
     def _count_send(self, msg: Any, copies: int) -> dict[str, int]:
         c = self.counters
-        kind = c.kind(type(msg).__name__)
+        kind = self._kinds.get(type(msg))
+        if kind is None:
+            kind = self._kinds[type(msg)] = c.kind(type(msg).__name__)
         c.sent += 1
         kind["sent"] += 1
         c.copies += copies

@@ -120,6 +120,8 @@ class World:
     # -- kinematics --------------------------------------------------------------------
     def position(self, i: int, t: float) -> tuple[float, float]:
         """Exact position of robot ``i`` at time ``t``."""
+        if self._vx[i] == 0.0 and self._vy[i] == 0.0:
+            return self._x0[i], self._y0[i]  # at rest: no fold needed
         dt = t - self._t0[i]
         return (
             _fold_scalar(self._x0[i] + self._vx[i] * dt, self.width),
