@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from simpy.events import NORMAL, Event
 
+from swarm_des.events import ScheduledEvent
 from swarm_des.latency import parse_latency
 from swarm_des.rng import BufferedUniform
 
@@ -169,11 +169,7 @@ class Radio:
         if receiver == sender or dx * dx + dy * dy > self.range * self.range:
             self._lose(send, receiver, "range", False)
             return False
-        if self._faultless:
-            self.counters.in_flight += 1
-            _Delivery(self.env, self._latency(), self._arrive, send, receiver, False)
-        else:
-            self._copy(send, receiver)
+        self._copy(send, receiver)
         return True
 
     def _new_id(self) -> int:
@@ -192,6 +188,10 @@ class Radio:
         return kind
 
     def _copy(self, send: _Send, receiver: int) -> None:
+        if self._faultless:
+            self.counters.in_flight += 1
+            _Delivery(self.env, self._latency(), self._arrive, send, receiver, False)
+            return
         for part in self.partitions:
             if part.cuts(send.sender, receiver, send.sent_at):
                 self._lose(send, receiver, "partition", False)
@@ -258,12 +258,8 @@ class _Send:
         self.sent_at = sent_at
 
 
-class _Delivery(Event):
-    """One scheduled delivery: a triggered simpy event whose one callback is the radio.
-
-    It is scheduled exactly as :class:`simpy.events.Timeout` schedules itself, minus the
-    per-event closure: the event carries the copy it delivers.
-    """
+class _Delivery(ScheduledEvent):
+    """One scheduled delivery: carries the copy it delivers, the radio is its callback."""
 
     def __init__(
         self,
@@ -274,11 +270,7 @@ class _Delivery(Event):
         receiver: int,
         duplicate: bool,
     ) -> None:
-        self.env = env
-        self.callbacks = [callback]
-        self._value = None
-        self._ok = True
         self.send = send
         self.receiver = receiver
         self.duplicate = duplicate
-        env.schedule(self, NORMAL, delay)
+        super().__init__(env, delay, callback)

@@ -17,9 +17,10 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from simpy.events import NORMAL, Event, Timeout
+from simpy.events import Timeout
 
 from swarm_des.errors import ProtocolError
+from swarm_des.events import ScheduledEvent
 from swarm_des.world import Neighbour, Wall
 
 if TYPE_CHECKING:
@@ -35,11 +36,10 @@ def _noop(*_args: Any) -> None:
     return None
 
 
-class Timer(Event):
+class Timer(ScheduledEvent):
     """Handle of a pending timer; :meth:`cancel` stops it from firing.
 
-    The handle is itself the scheduled simpy event (triggered, with the robot as its one
-    callback), so a timer costs one event and no closure.
+    The handle is itself the scheduled event, so a timer costs one event and no closure.
     """
 
     def __init__(
@@ -50,15 +50,11 @@ class Timer(Event):
         delay: float,
         callback: Callable[[Timer], None],
     ) -> None:
-        self.env = env
-        self.callbacks = [callback]
-        self._value = None
-        self._ok = True
         self.name = name
         self.data = data
         self.due = env.now + delay
         self.cancelled = False
-        env.schedule(self, NORMAL, delay)
+        super().__init__(env, delay, callback)
 
     def cancel(self) -> None:
         """Stop the timer from firing (idempotent)."""

@@ -20,11 +20,12 @@ from typing import Any
 import numpy as np
 import simpy
 from simpy.core import EmptySchedule
-from simpy.events import URGENT, Event, Timeout
+from simpy.events import URGENT
 
 import swarm_des
 from swarm_des.config import SwarmConfig
 from swarm_des.errors import ConfigError
+from swarm_des.events import ScheduledEvent
 from swarm_des.graph import CommGraph
 from swarm_des.radio import Radio
 from swarm_des.rng import RngTree
@@ -159,7 +160,7 @@ class Simulation:
             self.env.process(robot.run(delay))
         for crash in self.config.faults.crashes:
             robot = self.robots[crash.robot]
-            Timeout(self.env, crash.time).callbacks.append(lambda _e, r=robot: r.crash())
+            ScheduledEvent(self.env, crash.time, lambda _e, r=robot: r.crash())
         if self.config.snapshot_interval is not None:
             self._snapshot_loop(self.config.snapshot_interval)
 
@@ -289,11 +290,8 @@ class Simulation:
                 raise _Stop("until")
 
         # URGENT: the run ends before anything else scheduled at exactly ``until``.
-        event = Event(self.env)
-        event._ok, event._value = True, None
-        event.callbacks.append(stop)
         self._housekeeping += 1
-        self.env.schedule(event, URGENT, until - self.env.now)
+        ScheduledEvent(self.env, until - self.env.now, stop, priority=URGENT)
 
     def _check_loop(
         self, stop_when: Callable[[Simulation], bool], interval: float, token: int
@@ -313,7 +311,7 @@ class Simulation:
         if delay > 0 and len(self.env._queue) <= self._housekeeping:
             return
         self._housekeeping += 1
-        Timeout(self.env, delay).callbacks.append(callback)
+        ScheduledEvent(self.env, delay, callback)
 
     def metrics(self, events: int = 0) -> dict[str, Any]:
         """Kernel metrics: message counters, events, spatial-index rebuilds, crashes."""

@@ -23,6 +23,7 @@ __all__ = [
     "FakeContext",
     "check_counters",
     "latency_specs",
+    "radio_configs",
     "swarm_configs",
 ]
 
@@ -145,22 +146,31 @@ def latency_specs() -> Any:
     )
 
 
-def swarm_configs(max_robots: int = 40) -> Any:
-    """Hypothesis strategy of small, valid swarm configs with random radio faults."""
+def radio_configs(
+    losses: tuple[float, ...] = (0.0, 0.05, 0.2, 0.3),
+    duplications: tuple[float, ...] = (0.0, 0.1, 0.3),
+) -> Any:
+    """Hypothesis strategy of radio configs: every latency model, some loss and duplication."""
     from hypothesis import strategies as st
 
     from swarm_des.config import RadioConfig
 
-    radio = st.builds(
+    return st.builds(
         RadioConfig,
         latency=latency_specs(),
-        loss=st.sampled_from([0.0, 0.05, 0.2, 0.3]),
-        duplication=st.sampled_from([0.0, 0.1, 0.3]),
+        loss=st.sampled_from(losses),
+        duplication=st.sampled_from(duplications),
     )
+
+
+def swarm_configs(max_robots: int = 40) -> Any:
+    """Hypothesis strategy of small, valid swarm configs with random radio faults."""
+    from hypothesis import strategies as st
+
     return st.builds(
         SwarmConfig,
         robots=st.integers(2, max_robots),
         arena=st.floats(1.0, 4.0).map(lambda s: (s, s)),
         dormant=st.sampled_from([(0.0, 0.0), (0.0, 0.5), (0.2, 1.0)]),
-        radio=radio,
+        radio=radio_configs(),
     )

@@ -91,7 +91,10 @@ class World:
         self._t0 = array("d", bytes(8 * self.n))
         self._vx = array("d", bytes(8 * self.n))
         self._vy = array("d", bytes(8 * self.n))
-        self._moving = np.zeros(self.n, dtype=bool)
+        # Flags kept as bytes (cheap to set per velocity change on the hot path) with
+        # numpy views for the vectorised readers (CommGraph).
+        self._moving_b = bytearray(self.n)
+        self._moving = np.frombuffer(self._moving_b, dtype=bool)
         self._range = float(cell_range)
         self._slack = 0.1 * self._range
         self._cell = self._range + 2.0 * self._slack
@@ -100,7 +103,8 @@ class World:
         self._grid_speed = 0.0  # fastest speed any robot has had since the grid was built
         self._ncols = max(1, int(math.ceil(self.width / self._cell)) + 1)
         self.rebuilds = 0
-        self.moved_since: np.ndarray = np.zeros(self.n, dtype=bool)
+        self._moved_b = bytearray(self.n)
+        self.moved_since: np.ndarray = np.frombuffer(self._moved_b, dtype=bool)
         # While no robot moves, neighbourhoods cannot change: queries are memoised until
         # the next velocity change or teleport (the ``epoch``). Static networks then cost
         # O(fan-out) per broadcast instead of a grid search.
@@ -159,11 +163,11 @@ class World:
         self._x0[i], self._y0[i], self._t0[i] = x, y, t
         self._vx[i], self._vy[i] = vx, vy
         now_moving = speed > 0.0
-        if now_moving != self._moving[i]:
+        if now_moving != self._moving_b[i]:
             self._moving_count += 1 if now_moving else -1
-        self._moving[i] = now_moving
+            self._moving_b[i] = now_moving
         self._epoch += 1
-        self.moved_since[i] = True
+        self._moved_b[i] = 1
         if speed > self._grid_speed:
             self._grid_speed = speed
 
@@ -175,7 +179,7 @@ class World:
         self._grid_time = -math.inf
         self._epoch += 1
         self._placed += 1
-        self.moved_since[i] = True
+        self._moved_b[i] = 1
 
     # -- spatial index -----------------------------------------------------------------
     def _refresh(self, t: float) -> None:

@@ -8,7 +8,7 @@ from protocols.gossip import Done, EchoMax, GossipMax, Wave
 from protocols.reliable import Ack, Data
 from swarm_des.config import RadioConfig, SwarmConfig
 from swarm_des.simulation import Simulation
-from swarm_des.testing import FakeContext, latency_specs
+from swarm_des.testing import FakeContext, radio_configs
 from swarm_des.world import Neighbour
 
 
@@ -20,9 +20,7 @@ def test_echo_larger_wave_extinguishes_smaller():
     ctx.clear()
     p.on_message(ctx, 5, Data(0, Wave(5)))  # larger wave from 5: adopt, forward to 1
     assert p.best == 5 and p.father == 5
-    assert (1, Data(0 + 1, Wave(5))) in ctx.sent or any(
-        to == 1 and m.payload == Wave(5) for to, m in ctx.sent if isinstance(m, Data)
-    )
+    assert (1, Data(1, Wave(5))) in ctx.sent  # seq 1: seq 0 carried its own wave
     assert (5, Ack(0)) in ctx.sent
     ctx.clear()
     p.on_message(ctx, 1, Data(0, Wave(1)))  # smaller wave: ignored (only acked)
@@ -54,16 +52,14 @@ def component_answers_ok(sim, graph):
 @given(
     n=st.integers(2, 60),
     seed=st.integers(0, 2**20),
-    latency=latency_specs(),
-    loss=st.sampled_from([0.0, 0.1, 0.3]),
-    dup=st.sampled_from([0.0, 0.2]),
+    radio=radio_configs(losses=(0.0, 0.1, 0.3), duplications=(0.0, 0.2)),
 )
-def test_echo_terminates_with_component_max_under_faults(n, seed, latency, loss, dup):
+def test_echo_terminates_with_component_max_under_faults(n, seed, radio):
     cfg = SwarmConfig(
         robots=n,
         arena=(3.0, 3.0),
         dormant=(0.0, 0.5),
-        radio=RadioConfig(latency=latency, loss=loss, duplication=dup),
+        radio=radio,
     )
     sim = Simulation(cfg, lambda i: EchoMax(), seed=seed)
     graph = sim.graph.range_graph(0.0)

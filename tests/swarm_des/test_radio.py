@@ -11,7 +11,7 @@ from protocols.base import Protocol
 from swarm_des.config import Crash, FaultConfig, Partition, RadioConfig, SwarmConfig
 from swarm_des.latency import parse_latency
 from swarm_des.simulation import Simulation
-from swarm_des.testing import check_counters, latency_specs
+from swarm_des.testing import check_counters, radio_configs
 
 
 @dataclass(frozen=True, slots=True)
@@ -154,16 +154,14 @@ def test_unicast_out_of_range_is_counted_lost():
 @given(
     n=st.integers(2, 25),
     seed=st.integers(0, 2**20),
-    latency=latency_specs(),
-    loss=st.sampled_from([0.0, 0.1, 0.3]),
-    dup=st.sampled_from([0.0, 0.2]),
+    radio=radio_configs(losses=(0.0, 0.1, 0.3), duplications=(0.0, 0.2)),
 )
-def test_counters_add_up_and_every_delivery_was_sent(n, seed, latency, loss, dup):
+def test_counters_add_up_and_every_delivery_was_sent(n, seed, radio):
     cfg = SwarmConfig(
         robots=n,
         arena=(2.0, 2.0),
         dormant=(0.0, 0.5),
-        radio=RadioConfig(latency=latency, loss=loss, duplication=dup),
+        radio=radio,
         faults=FaultConfig(crashes=(Crash(robot=0, time=0.7),)),
     )
     sim = Simulation(cfg, lambda i: Chatter(), seed=seed, message_log=True)
