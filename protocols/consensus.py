@@ -134,6 +134,10 @@ class ConsensusRobot(Protocol):
     stubborn : tuple of (int, int), optional
         ``(option, k)``: after its k-th update the robot sets ``p[option] = 1``, renormalises,
         and never updates again (spec 2.7: the reference does it after 5 iterations).
+    forced : int, optional
+        A forced ("command") robot (spec 2.7): when it draws its own initial distribution,
+        this option's raw uniform is set to 1 before normalisation. (With ``initial`` given,
+        force the rows there: :func:`protocols.rules.initial_preferences` takes ``forced``.)
 
     Attributes
     ----------
@@ -151,8 +155,14 @@ class ConsensusRobot(Protocol):
         params: ConsensusParams,
         initial: Any = None,
         stubborn: tuple[int, int] | None = None,
+        forced: int | None = None,
     ) -> None:
+        if forced is not None and initial is not None:
+            raise ValueError("forced: with initial given, force its rows (initial_preferences)")
+        if forced is not None and not 0 <= forced < params.decisions:
+            raise ValueError(f"forced: option must be in [0, {params.decisions}), got {forced}")
         self.params = params
+        self.forced = forced
         self.p = None if initial is None else np.array(initial, dtype=float)
         self.stubborn = stubborn
         self.frozen_by_stubborn = False
@@ -198,7 +208,8 @@ class ConsensusRobot(Protocol):
         self.wave.neighbours = self.neighbours
         d = self.params.decisions
         if self.p is None:
-            self.p = rules.initial_preferences(ctx.rng, 1, d)[0]
+            forced = None if self.forced is None else {0: self.forced}
+            self.p = rules.initial_preferences(ctx.rng, 1, d, forced)[0]
         self.p.flags.writeable = False  # shared by our state messages (see _set_p)
         self.decision = rules.dominant(self.p)
         self.tree = self._new_estimator(ctx)

@@ -71,13 +71,24 @@ class RoundsRobot(Protocol):
         Deterministic group-weight tie-break (off: the reference's rule).
     rto : float
         Retransmission time-out of the links.
+    stubborn : tuple of (int, int), optional
+        ``(option, k)``: at the start of round k the robot sets ``p[option] = 1``,
+        renormalises and skips its update from then on, as the lock-step engine's
+        :class:`protocols.lockstep.Stubborn` robots do.
     """
 
     def __init__(
-        self, decisions: int, initial: Any, tie_break: bool = False, rto: float = 0.06
+        self,
+        decisions: int,
+        initial: Any,
+        tie_break: bool = False,
+        rto: float = 0.06,
+        stubborn: tuple[int, int] | None = None,
     ) -> None:
         self.d = decisions
         self.p = np.array(initial, dtype=float)
+        self.stubborn = stubborn
+        self.fixed = False  # a stubborn robot past its round: never updates again
         self.tie_break = tie_break
         self.links = ReliableLinks(rto)
         self.k = 0
@@ -99,6 +110,7 @@ class RoundsRobot(Protocol):
     def on_start(self, ctx: RobotContext) -> None:
         rc = ctx.config.comm_range
         self.neighbours = tuple(n.id for n in ctx.sense() if n.dist <= rc)
+        self._maybe_turn_stubborn()
         self._send_all(ctx, self.neighbours, Dist(0, tuple(self.p.tolist())))
         self._advance(ctx)
 
@@ -187,15 +199,24 @@ class RoundsRobot(Protocol):
         decs = [int(np.argmax(r)) for r in rows]
         agree = all(x == self.decision for x in decs)
         weights = [self._w(sizes[j], x) for j, x in zip(self.neighbours, decs, strict=True)]
-        self.p = rules.consensus_update(
-            self.p, rows, agree, self._w(self._size, self.decision), weights
-        )[0]
-        self.decision = rules.dominant(self.p)
+        if not self.fixed:
+            self.p = rules.consensus_update(
+                self.p, rows, agree, self._w(self._size, self.decision), weights
+            )[0]
         self._forget(k)
         self.k = k + 1
+        self._maybe_turn_stubborn()
+        self.decision = rules.dominant(self.p)
         self._phase = "dist"
         self._send_all(ctx, self.neighbours, Dist(self.k, tuple(self.p.tolist())))
         return True
+
+    def _maybe_turn_stubborn(self) -> None:
+        """At the start of its round, a stubborn robot fixes its distribution for good."""
+        if self.stubborn is not None and not self.fixed and self.k == self.stubborn[1]:
+            self.p = rules.force_option(self.p, self.stubborn[0])
+            self.decision = rules.dominant(self.p)
+            self.fixed = True
 
     def _w(self, size: int, decision: int) -> float:
         if self.tie_break:
@@ -225,23 +246,29 @@ def run_rounds_sim(
     config: SwarmConfig | None = None,
     initial: np.ndarray | None = None,
     tie_break: bool = False,
+    forced: dict[int, int] | None = None,
+    stubborn: dict[int, tuple[int, int]] | None = None,
     until: float = 600.0,
 ) -> tuple[dict[str, Any], Any, Any]:
     """Run Mode A on a placed network.
 
     ``initial`` defaults to :func:`protocols.rules.initial_preferences` drawn from
-    ``numpy.random.default_rng(seed)``, the rows the lock-step engine gets for the same seed.
+    ``numpy.random.default_rng(seed)`` (with ``forced``: robot -> option), the rows the
+    lock-step engine gets for the same seed. ``stubborn`` maps a robot to ``(option, k)``.
     """
     from protocols.consensus_run import consensus_config
     from swarm_des.simulation import Simulation
 
     cfg = config if config is not None else consensus_config(placement)
     n = cfg.robots
+    stub = stubborn or {}
     if initial is None:
-        initial = rules.initial_preferences(np.random.default_rng(seed), n, decisions)
+        initial = rules.initial_preferences(np.random.default_rng(seed), n, decisions, forced)
+    elif forced:
+        raise ValueError("forced: with initial given, force its rows (initial_preferences)")
     sim = Simulation(
         cfg,
-        lambda i: RoundsRobot(decisions, initial[i], tie_break),
+        lambda i: RoundsRobot(decisions, initial[i], tie_break, stubborn=stub.get(i)),
         seed=seed,
         positions=placement.positions,
     )

@@ -101,12 +101,17 @@ def run_consensus_sim(
     config: SwarmConfig | None = None,
     initial: np.ndarray | None = None,
     stubborn: dict[int, tuple[int, int]] | None = None,
+    forced: dict[int, int] | None = None,
     until: float = 600.0,
     progress: Callable[[float, float], None] | None = None,
     robot_type: type[ConsensusRobot] = ConsensusRobot,
 ) -> tuple[dict[str, Any], Simulation, Any, ConsensusMetrics]:
     """Run the free-running consensus on a placed network.
 
+    ``stubborn`` maps a robot to ``(option, k)`` and ``forced`` a robot to its forced option
+    (spec 2.7; see :class:`protocols.consensus.ConsensusRobot`). With ``initial`` given, the
+    forced options are applied to its raw rows' robots by
+    :func:`protocols.rules.initial_preferences` instead: pass them there.
     ``robot_type`` replaces the robot class (tests inject broken variants to show the
     observer catches them).
 
@@ -119,11 +124,14 @@ def run_consensus_sim(
         The simulation, its RunResult and the observer's measurements.
     """
     cfg = config if config is not None else consensus_config(placement)
-    stub = stubborn or {}
+    stub, force = stubborn or {}, forced or {}
+    _check_robot_ids(cfg.robots, stubborn=stub, forced=force)
+    if initial is not None and force:
+        raise ValueError("forced: with initial given, force its rows (initial_preferences)")
 
     def factory(i: int) -> ConsensusRobot:
         row = None if initial is None else initial[i]
-        return robot_type(params, row, stub.get(i))
+        return robot_type(params, row, stub.get(i), force.get(i))
 
     watch = AgreementWatch(cfg.robots)
     sim = Simulation(cfg, factory, seed=seed, positions=placement.positions, observers=(watch,))
@@ -162,6 +170,14 @@ def run_consensus_sim(
         "wall_s": round(wall, 6),
     }
     return summary, sim, result, metrics
+
+
+def _check_robot_ids(n: int, **tables: dict[int, Any]) -> None:
+    """Every robot named in a table (stubborn, forced) must exist."""
+    for name, table in tables.items():
+        bad = sorted(i for i in table if not 0 <= i < n)
+        if bad:
+            raise ValueError(f"{name}: robots {bad} do not exist (the swarm has {n}: 0..{n - 1})")
 
 
 def _live(sim: Simulation) -> list[ConsensusRobot]:

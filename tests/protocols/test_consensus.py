@@ -213,3 +213,17 @@ def test_a_crashed_neighbour_is_dropped_and_the_others_commit(crash_at):
             pl, ConsensusParams(decisions=3, silence=0.0), seed=1, config=cfg, until=10.0
         )
         assert not blocked["agreement"]  # the old behaviour: the wave waits for ever
+
+
+def test_forced_robot_draws_its_option_as_argmax():
+    # spec 2.7: the raw uniform of the forced option is set to 1 before normalisation
+    for option in (0, 1, 4):
+        ctx = FakeContext(id=0, neighbours=(Neighbour(1, 0.5, 0.0, 0.5),))
+        robot = ConsensusRobot(ConsensusParams(decisions=5), forced=option)
+        robot.on_start(ctx)
+        assert robot.decision == option
+        assert robot.p.sum() == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="forced"):
+        ConsensusRobot(ConsensusParams(decisions=5), initial=[0.2] * 5, forced=1)
+    with pytest.raises(ValueError, match="option must be in"):
+        ConsensusRobot(ConsensusParams(decisions=5), forced=5)

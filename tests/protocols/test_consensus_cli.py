@@ -38,3 +38,39 @@ def test_bad_flags_exit_2(capsys):
     assert main(["run", "consensus", "--network", "30-1", "--decisions", "1", "--quiet"]) == 2
     assert "--decisions" in capsys.readouterr().err
     assert main(["run", "roles", "--network", "30-1", "--robots", "4", "--quiet"]) == 2
+
+
+REVERSAL = [
+    "run", "consensus", "--network", "100-3", "--decisions", "30", "--seed", "1",
+    "--forced", "22,34,36,50,57,61,72,87,91,92:0",
+    "--stubborn", "8,9,20,22,24,27,34,36,44,45,50,52,57,61,67,72,77:1@5",
+    "--stubborn", "87,91,92:1",
+    "--json", "--quiet",
+]  # fmt: skip
+
+
+def test_stubborn_minority_reverses_the_decision_from_the_cli(capsys):
+    # spec 2.7: forced top-right robots, then 20 stubborn robots committed to option 1
+    assert main([*REVERSAL, "--leader", "senior"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["agreement"] and summary["decision"] == 1
+    assert not summary["early_commit"]
+
+
+def test_forced_and_stubborn_flags_in_rounds_mode(capsys):
+    assert main([*REVERSAL, "--mode", "rounds"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["agreement"] and summary["decision"] == 1
+
+
+def test_bad_forced_and_stubborn_flags_name_the_flag(capsys):
+    base = ["run", "consensus", "--network", "30-1", "--decisions", "3", "--quiet"]
+    for extra, words in [
+        (["--forced", "3,4"], "--forced: expected IDS:OPTION"),
+        (["--forced", "3:3"], "option 3 not in 0..2"),
+        (["--stubborn", "31:1"], "no robot 31"),
+        (["--stubborn", "3:1@x"], "K after @"),
+        (["--forced", "3:0", "--forced", "3:1"], "robot 3 already given option 0"),
+    ]:
+        assert main([*base, *extra]) == 2
+        assert words in capsys.readouterr().err, extra

@@ -8,7 +8,7 @@ import pytest
 from protocols import rules
 from protocols.consensus_rounds import run_rounds_sim
 from protocols.consensus_run import consensus_config
-from protocols.lockstep import run_consensus
+from protocols.lockstep import Stubborn, run_consensus
 from swarm_des.config import RadioConfig
 from swarm_des.networks import load_network, place_network
 
@@ -48,3 +48,26 @@ def test_default_initial_rows_are_the_lockstep_rows():
     rows = rules.initial_preferences(np.random.default_rng(7), net.size, 5)
     ref = run_consensus(net.to_graph(), 5, preferences=rows, delta_rule="snapshot")
     assert (summary["steps"], summary["decision"]) == (ref.steps, ref.decision)
+
+
+def test_mode_a_equals_lockstep_with_forced_and_stubborn_robots():
+    # the spec's reversal experiment (2.7) on 100-3: the same steps and decision (1) as the
+    # lock-step engine, whose stubborn robots turn at the start of iteration 5
+    net = load_network("100-3")
+    forced = dict.fromkeys((22, 34, 36, 50, 57, 61, 72, 87, 91, 92), 0)
+    ids = (8, 9, 20, 22, 24, 27, 34, 36, 44, 45, 50, 52, 57, 61, 67, 72, 77, 87, 91, 92)
+    ref = run_consensus(
+        net.to_graph(),
+        30,
+        rng=np.random.default_rng(1),
+        forced=forced,
+        stubborn=Stubborn(ids, 1),
+        delta_rule="snapshot",
+    )
+    summary, sim, _ = run_rounds_sim(
+        place_network(net), 30, seed=1, forced=forced, stubborn=dict.fromkeys(ids, (1, 5))
+    )
+    assert ref.decision == 1
+    assert (summary["steps"], summary["decision"]) == (ref.steps, ref.decision)
+    assert all(sim.protocols[i].fixed for i in ids)
+    assert all(r.p[1] >= 0.5 for r in (sim.protocols[i] for i in ids))
