@@ -67,6 +67,13 @@ class ConsensusParams:
     eager_update : bool
         Update (and re-send) as soon as *every* neighbour has sent something new, instead of
         waiting for the next tick; ticks still update on partial news (liveness under loss).
+    eager_settled_groups : bool
+        While every neighbour shares our decision, re-send soon (after ``group_delay``)
+        when a neighbour's group report changed, instead of at the next tick: the size
+        convergecast the termination wave waits for then runs at message speed.
+    group_delay : float
+        Seconds a settled robot waits before that re-send, so the changes of a burst go
+        out in one message.
     senior_leader : bool
         Group-size trees led by the member that changed decision least often (see
         :class:`protocols.groupsize.GroupTree`): a growing group keeps its estimate.
@@ -87,6 +94,8 @@ class ConsensusParams:
     wave_fallback: float = 3.0
     root: int = 0
     eager_groups: bool = False
+    eager_settled_groups: bool = True
+    group_delay: float = 0.01
     eager_update: bool = True
     senior_leader: bool = False
     silence: float = 3.0
@@ -190,6 +199,7 @@ class ConsensusRobot(Protocol):
         self._used_sharp: dict[int, int] = {}
         self._dirty = True
         self._tree_dirty = False
+        self._group_send_pending = False
         self._ticks_quiet = 0
         self._frozen_wave = -1
         self._aborted = -1
@@ -284,11 +294,33 @@ class ConsensusRobot(Protocol):
                 self._frozen_wave = -1
         if rep is not old and self.params.eager_groups and self._refresh_tree():
             self._broadcast(ctx)  # sizes travel at message speed, not tick speed
+        elif rep is not old and not self._group_send_pending and self._settled_groups_now():
+            # coalesce: the changes of the next few milliseconds go out in one message
+            self._group_send_pending = True
+            ctx.set_timer("groups", self.params.group_delay)
         if fresh_round:
             version = self.version
             self._update(ctx)  # a full round of news: no reason to wait for the tick
             if self.version != version:
                 self._broadcast(ctx)
+        if self.me == self.params.root:
+            self._maybe_start_wave(ctx)  # the news may be what the wave waited for
+
+    def _settled_groups_now(self) -> bool:
+        """Whether a neighbour's changed group report should make us re-send soon rather
+        than at the next tick: with ``eager_settled_groups``, while every neighbour shares
+        our decision. There the convergecast is what the termination wave waits for; while
+        groups churn, re-sending on every change would multiply messages."""
+        if not self.params.eager_settled_groups or len(self._nb_group) < len(self.neighbours):
+            return False
+        return self._all_agree(self.neighbours)
+
+    def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
+        if name != "groups":
+            return
+        self._group_send_pending = False
+        if self.committed < 0 and (self._refresh_tree() or self._dirty):
+            self._broadcast(ctx)
 
     def _refresh_tree(self) -> bool:
         """Recompute our group report if a neighbour's changed (lazily: at most once per

@@ -189,10 +189,11 @@ def test_observer_catches_a_protocol_that_commits_early():
     assert summary["early_commit"] or not summary["agreement"]
 
 
-@pytest.mark.parametrize("crash_at", [0.3, 0.8, 1.2])
+@pytest.mark.parametrize("crash_at", [0.3, 0.8])
 def test_a_crashed_neighbour_is_dropped_and_the_others_commit(crash_at):
     # robot 1 (a neighbour of the wave root, not a cut vertex of 30-1) crashes before the
-    # commit: at 0.8 s and 1.2 s the first wave is already waiting for its echo. Without
+    # commit: at 0.8 s the first wave (started at 0.76 s, complete at 0.91 s in the
+    # crash-free run) is already waiting for its echo. Without
     # crash detection nobody ever commits; with it the wave that lost robot 1 fails and
     # the retry, without robot 1, commits every live robot to one decision.
     from swarm_des.config import Crash, FaultConfig
