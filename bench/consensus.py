@@ -3,7 +3,8 @@
 For each network and d, every seed gives both engines the same initial distributions
 (the legacy stream of the spec's section 8, so lock-step medians are the reference's).
 Prints median / max periods to commit (async) beside median / max iterations (lock-step),
-messages and wall seconds.
+messages and wall seconds, and the median periods to the first instant of global agreement
+(observer), so the cost of distributed termination detection (commit - first) shows.
 
 Usage: python bench/consensus.py [--seeds 10] [--networks 30-1,100-1,500-1] [--d 2,10,30]
 """
@@ -29,7 +30,7 @@ def main() -> None:
     ap.add_argument("--d", default="2,10,30")
     args = ap.parse_args()
     head = (
-        f"{'net':>6} {'d':>3} | {'async per med':>13} {'max':>6} {'msgs med':>9} "
+        f"{'net':>6} {'d':>3} | {'async per med':>13} {'max':>6} {'first med':>9} {'msgs med':>9} "
         f"{'wall med':>8} {'max':>6} {'cpu med':>7} {'agree':>5} | {'lock it med':>11} {'max':>4} "
         f"{'wall med':>8} | {'ratio':>5}"
     )
@@ -47,7 +48,7 @@ def main() -> None:
 
 
 def _row(placement, graph, n: int, d: int, seeds: int) -> str:
-    periods, msgs, walls, cpus, agreed, iters, lwalls = [], [], [], [], 0, [], []
+    periods, firsts, msgs, walls, cpus, agreed, iters, lwalls = [], [], [], [], [], 0, [], []
     for seed in range(seeds):
         initial = rules.initial_preferences(legacy_rng(seed), n, d)
         t = time.perf_counter()
@@ -60,14 +61,16 @@ def _row(placement, graph, n: int, d: int, seeds: int) -> str:
         )
         agreed += bool(summary["agreement"]) and not summary["early_commit"]
         periods.append(summary["periods"] if summary["periods"] is not None else float("inf"))
+        first = summary["first_agreement_periods"]
+        firsts.append(first if first is not None else float("inf"))
         msgs.append(summary["messages_sent"])
         walls.append(summary["wall_s"])
         cpus.append(time.process_time() - cpu)
     med = statistics.median
     return (
-        f"{med(periods):>13.1f} {max(periods):>6.1f} {med(msgs):>9.0f} {med(walls):>8.2f} "
-        f"{max(walls):>6.2f} {med(cpus):>7.2f} {agreed:>2}/{seeds:<2} | {med(iters):>11.1f} "
-        f"{max(iters):>4} "
+        f"{med(periods):>13.1f} {max(periods):>6.1f} {med(firsts):>9.1f} {med(msgs):>9.0f} "
+        f"{med(walls):>8.2f} {max(walls):>6.2f} {med(cpus):>7.2f} {agreed:>2}/{seeds:<2} | "
+        f"{med(iters):>11.1f} {max(iters):>4} "
         f"{med(lwalls):>8.3f} | {med(periods) / max(med(iters), 1):>5.2f}"
     )
 

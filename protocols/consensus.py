@@ -11,12 +11,14 @@ what changes is *when* it is applied, so that stale information cannot do harm:
   its neighbours have seen its current argmax (*locally settled*, rule iii);
 * group sizes come from a leader tree built by messages (:mod:`protocols.groupsize`), with
   a deterministic tie-break so equal groups cannot stalemate;
-* termination (rule iv): robot 0, once settled and believing its group spans all N robots,
-  starts an echo wave (:mod:`protocols.echo_wave`). A robot votes yes iff its argmax equals
-  the wave's decision and then *freezes* until the outcome. If every robot voted yes,
-  every robot held that decision when the root decided and will hold it for ever, so the
-  root floods COMMIT; otherwise it floods an abort (in the state messages) and retries.
-  Hence no robot commits while another robot's argmax differs.
+* termination (rule iv): robot 0, once settled and believing its group spans nearly all
+  N robots (``wave_quorum``), starts an echo wave (:mod:`protocols.echo_wave`). A robot
+  votes yes iff its argmax equals the wave's decision and then *freezes* until the
+  outcome; one that does not hold it yet and is not settled defers its vote for up to
+  ``patience`` (the probe goes on, the echo waits). If every robot voted yes, every robot
+  held that decision when the root decided and will hold it for ever, so the root floods
+  COMMIT; otherwise it floods an abort (in the state messages) and retries. Hence no
+  robot commits while another robot's argmax differs.
 """
 
 from __future__ import annotations
@@ -67,13 +69,19 @@ class ConsensusParams:
     eager_update : bool
         Update (and re-send) as soon as *every* neighbour has sent something new, instead of
         waiting for the next tick; ticks still update on partial news (liveness under loss).
-    eager_settled_groups : bool
-        While every neighbour shares our decision, re-send soon (after ``group_delay``)
-        when a neighbour's group report changed, instead of at the next tick: the size
-        convergecast the termination wave waits for then runs at message speed.
-    group_delay : float
-        Seconds a settled robot waits before that re-send, so the changes of a burst go
-        out in one message.
+    push_majority : bool
+        While a robot's group-size estimate is over half of N, it re-sends its state at
+        once when its subtree count changed (not at the next tick): the end-game
+        convergecast that the termination wave waits for then runs at message speed,
+        while early, smaller groups (whose reports churn) still report at tick speed.
+    wave_quorum : float
+        The root starts a termination wave once its group-size estimate reaches this
+        fraction of N (and it is settled). Below 1, robots that do not yet hold the
+        wave's decision *defer* their vote rather than vote no, so the probe goes out
+        while the last robots come round and only the echoes wait for them.
+    patience : float
+        A deferred vote turns into a no after this many seconds (or as soon as the robot
+        settles on another decision).
     senior_leader : bool
         Group-size trees led by the member that changed decision least often (see
         :class:`protocols.groupsize.GroupTree`): a growing group keeps its estimate.
@@ -94,8 +102,9 @@ class ConsensusParams:
     wave_fallback: float = 3.0
     root: int = 0
     eager_groups: bool = False
-    eager_settled_groups: bool = True
-    group_delay: float = 0.01
+    push_majority: bool = True
+    wave_quorum: float = 0.9
+    patience: float = 1.0
     eager_update: bool = True
     senior_leader: bool = False
     silence: float = 3.0
@@ -199,7 +208,8 @@ class ConsensusRobot(Protocol):
         self._used_sharp: dict[int, int] = {}
         self._dirty = True
         self._tree_dirty = False
-        self._group_send_pending = False
+        self._vote_deadline = math.inf
+        self._sent_sub = 0  # the subtree count of our last state message
         self._ticks_quiet = 0
         self._frozen_wave = -1
         self._aborted = -1
@@ -236,6 +246,8 @@ class ConsensusRobot(Protocol):
             self._drop(ctx, j)
         self._refresh_tree()
         self._update(ctx)
+        if self.wave.awaiting_vote:
+            self._reconsider_vote(ctx)
         self._maybe_start_wave(ctx)
         self._ticks_quiet += 1
         if self._dirty or self._ticks_quiet >= self.params.heartbeat:
@@ -294,10 +306,8 @@ class ConsensusRobot(Protocol):
                 self._frozen_wave = -1
         if rep is not old and self.params.eager_groups and self._refresh_tree():
             self._broadcast(ctx)  # sizes travel at message speed, not tick speed
-        elif rep is not old and not self._group_send_pending and self._settled_groups_now():
-            # coalesce: the changes of the next few milliseconds go out in one message
-            self._group_send_pending = True
-            ctx.set_timer("groups", self.params.group_delay)
+        elif rep is not old and self.params.push_majority and self._subtree_count_urgent():
+            self._broadcast(ctx)  # the end-game convergecast: at message speed
         if fresh_round:
             version = self.version
             self._update(ctx)  # a full round of news: no reason to wait for the tick
@@ -305,22 +315,18 @@ class ConsensusRobot(Protocol):
                 self._broadcast(ctx)
         if self.me == self.params.root:
             self._maybe_start_wave(ctx)  # the news may be what the wave waited for
+        elif self.wave.awaiting_vote:
+            self._reconsider_vote(ctx)
 
-    def _settled_groups_now(self) -> bool:
-        """Whether a neighbour's changed group report should make us re-send soon rather
-        than at the next tick: with ``eager_settled_groups``, while every neighbour shares
-        our decision. There the convergecast is what the termination wave waits for; while
-        groups churn, re-sending on every change would multiply messages."""
-        if not self.params.eager_settled_groups or len(self._nb_group) < len(self.neighbours):
+    def _subtree_count_urgent(self) -> bool:
+        """Whether our group is a majority and our subtree count changed since we last
+        sent it (then the root's count of the whole group is waiting for ours)."""
+        tree = self.tree
+        assert tree is not None
+        if 2 * tree.report.size <= tree.n:
             return False
-        return self._all_agree(self.neighbours)
-
-    def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
-        if name != "groups":
-            return
-        self._group_send_pending = False
-        if self.committed < 0 and (self._refresh_tree() or self._dirty):
-            self._broadcast(ctx)
+        self._refresh_tree()
+        return tree.report.sub != self._sent_sub
 
     def _refresh_tree(self) -> bool:
         """Recompute our group report if a neighbour's changed (lazily: at most once per
@@ -350,6 +356,8 @@ class ConsensusRobot(Protocol):
         echo = {j: m.version for j, m in self._nb_msg.items()}
         fixed = self.frozen_by_stubborn
         report = self.tree.report
+        if self.params.push_majority:
+            self._sent_sub = report.sub  # (loop robots' arc reports have no subtrees)
         ctx.broadcast(State(self._seq, self.version, self.p, echo, report, self._aborted, fixed))
         self._dirty = False
         self._ticks_quiet = 0
@@ -503,16 +511,37 @@ class ConsensusRobot(Protocol):
         self._settled_since = min(self._settled_since, ctx.now)
         self._refresh_tree()
         assert self.tree is not None
-        whole = self.tree.report.size >= ctx.config.robots
+        whole = self.tree.report.size >= self.params.wave_quorum * ctx.config.robots
         waited = ctx.now - self._settled_since >= self.params.wave_fallback
         if ctx.now >= self._next_wave and (whole or waited):
             self.wave.start(ctx, max(self.wave.k, self._aborted) + 1, self._wave_value())
 
-    def _vote(self, ctx: RobotContext, k: int, decision: Any) -> bool:
-        ok = self.committed < 0 and self._wave_value() == decision
-        if ok:
+    def _vote(self, ctx: RobotContext, k: int, decision: Any) -> bool | None:
+        if self.committed >= 0 or k <= self._aborted:
+            # (a failed wave's abort can overtake its probe: freezing for it would be for
+            # good, since that abort has already been heard)
+            return False
+        if self._wave_value() == decision:
             self._frozen_wave = k  # hold the argmax until this wave's outcome is known
-        return ok
+            return True
+        if self.params.wave_quorum >= 1.0 or self.settled:
+            return False  # settled on another value: this wave cannot succeed soon
+        # not settled yet: it may still come round to the wave's value (the wave started
+        # before the whole swarm was counted); the echo waits, the probe goes on
+        self._vote_deadline = ctx.now + self.params.patience
+        return None
+
+    def _reconsider_vote(self, ctx: RobotContext) -> None:
+        """Cast a deferred vote once the robot holds the wave's value (yes, and freeze),
+        has settled on another (no) or has waited ``patience`` (no)."""
+        wave = self.wave
+        if wave.k <= self._aborted:
+            wave.cast(ctx, False)  # its abort arrived first
+        elif self._wave_value() == wave.payload:
+            self._frozen_wave = wave.k
+            wave.cast(ctx, True)
+        elif ctx.now >= self._vote_deadline or self.settled:
+            wave.cast(ctx, False)
 
     def _decide(self, ctx: RobotContext, k: int, decision: Any, ok: bool) -> None:
         ctx.record("wave", k=k, decision=int(decision), ok=ok)

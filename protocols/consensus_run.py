@@ -161,6 +161,7 @@ def run_consensus_sim(
         "first_agreement_time": _num(metrics.first_agreement_time),
         "commit_time": _num(commit_time),
         "periods": _num(commit_time / cfg.control_period),
+        "first_agreement_periods": _num(metrics.first_agreement_time / cfg.control_period),
         "early_commit": metrics.early_commit or watch.early_commit,
         "messages_sent": result.metrics["messages_sent"],
         "messages_by_kind": result.metrics["messages"],

@@ -8,6 +8,12 @@ yes. Because each yes-voter holds its vote until it hears the wave's outcome, a 
 everyone means everyone held the same thing at the instant the root decided: the basis of
 termination (consensus) and finality (role assignment) detection.
 
+A robot may also *defer* its vote (``vote`` returns ``None``) and cast it later with
+:meth:`EchoWave.cast`: the probe still travels on at once, so a wave can go out while the
+last robots are still making up their minds, and only the echoes wait for them. Once a
+robot knows the wave fails (its own vote or a child's echo is no), it echoes at once:
+the conjunction cannot become true again, so the root learns of the failure sooner.
+
 The links (:class:`protocols.reliable.ReliableLinks`) deliver each probe and echo exactly
 once to a live neighbour, so the wave survives loss, duplication and reordering.
 """
@@ -49,7 +55,8 @@ class EchoWave:
     links : ReliableLinks
         The robot's reliable links.
     vote : callable
-        ``vote(ctx, k, payload) -> bool``, called once per wave on the first probe.
+        ``vote(ctx, k, payload) -> bool | None``, called once per wave on the first probe;
+        ``None`` defers the vote until :meth:`cast`.
     decide : callable
         ``decide(ctx, k, payload, ok)``, called at the root when wave ``k`` completes.
     """
@@ -66,6 +73,7 @@ class EchoWave:
         "ok",
         "echoed",
         "is_root",
+        "voted",
     )
 
     def __init__(
@@ -85,11 +93,25 @@ class EchoWave:
         self.ok = True
         self.echoed = False
         self.is_root = False
+        self.voted = True
 
     @property
     def active(self) -> bool:
         """Whether this robot is inside an unfinished wave."""
         return self.k >= 0 and not self.echoed
+
+    @property
+    def awaiting_vote(self) -> bool:
+        """Whether this robot deferred its vote in the current wave and has not cast it."""
+        return self.active and not self.voted
+
+    def cast(self, ctx: RobotContext, ok: bool) -> None:
+        """Cast the deferred vote of the current wave."""
+        if not self.awaiting_vote:
+            raise RuntimeError(f"robot {ctx.id}: no deferred vote to cast in wave {self.k}")
+        self.voted = True
+        self.ok = self.ok and ok
+        self._maybe_finish(ctx)
 
     def start(self, ctx: RobotContext, k: int, payload: Any) -> None:
         """Start wave ``k`` as root (k must exceed every earlier wave)."""
@@ -100,7 +122,9 @@ class EchoWave:
         self.k, self.payload, self.parent = k, payload, parent
         self.pending = {j for j in self.neighbours if j != parent}
         self.echoed = False
-        self.ok = bool(self.vote(ctx, k, payload))
+        vote = self.vote(ctx, k, payload)
+        self.voted = vote is not None
+        self.ok = bool(vote) if self.voted else True
         for j in sorted(self.pending):
             self.links.send(ctx, j, Probe(k, payload))
         self._maybe_finish(ctx)
@@ -133,7 +157,10 @@ class EchoWave:
             self._maybe_finish(ctx)
 
     def _maybe_finish(self, ctx: RobotContext) -> None:
-        if self.pending or self.echoed:
+        if self.echoed:
+            return
+        # a known failure goes up at once; a success needs every vote and every echo
+        if self.ok and (self.pending or not self.voted):
             return
         self.echoed = True
         if self.is_root:

@@ -101,7 +101,10 @@ class LoopRobot(ConsensusRobot):
         roles: bool,
         initial: Any = None,
     ) -> None:
-        super().__init__(replace(params, host_weight="one"), initial)
+        # arc counts are no leader tree (no subtree counts to push) and are capped at d,
+        # not N, so quorum-gated waves do not apply: loop waves start on the fallback
+        loop = replace(params, host_weight="one", push_majority=False, wave_quorum=1.0)
+        super().__init__(loop, initial)
         self.left, self.right, self.order, self.roles = left, right, order, roles
 
     @property

@@ -10,7 +10,9 @@ from hypothesis import strategies as st
 from protocols import rules
 from protocols.consensus import ConsensusParams, ConsensusRobot, State
 from protocols.consensus_run import consensus_config, run_consensus_sim
+from protocols.echo_wave import Probe, WaveEcho
 from protocols.groupsize import GroupReport
+from protocols.reliable import Data
 from swarm_des.config import RadioConfig
 from swarm_des.networks import (
     generate_network,
@@ -228,3 +230,46 @@ def test_forced_robot_draws_its_option_as_argmax():
         ConsensusRobot(ConsensusParams(decisions=5), initial=[0.2] * 5, forced=1)
     with pytest.raises(ValueError, match="option must be in"):
         ConsensusRobot(ConsensusParams(decisions=5), forced=5)
+
+
+def _echoes(ctx: FakeContext) -> list[WaveEcho]:
+    return [
+        f.payload for _, f in ctx.sent if isinstance(f, Data) and isinstance(f.payload, WaveEcho)
+    ]
+
+
+def test_a_robot_not_yet_holding_the_wave_decision_defers_its_vote():
+    # robot 1 (not the root) holds 0 when wave 1 asks for 1: it is not settled, so it
+    # defers (no echo to its parent) and forwards the probe; when the news from both
+    # neighbours turns it to 1, it votes yes, freezes, and echoes once its child has
+    ctx = FakeContext(id=1, neighbours=(Neighbour(0, 0.5, 0.0, 0.5), Neighbour(2, -0.5, 0.0, 0.5)))
+    robot = ConsensusRobot(ConsensusParams(decisions=2), initial=[0.6, 0.4])
+    robot.on_start(ctx)
+    robot.on_message(ctx, 0, Data(0, Probe(1, 1)))
+    assert robot.wave.awaiting_vote and not robot.frozen
+    assert any(
+        to == 2 and isinstance(f.payload, Probe) for to, f in ctx.sent if isinstance(f, Data)
+    )
+    robot.on_message(ctx, 2, Data(0, WaveEcho(1, True, True)))
+    assert _echoes(ctx) == []  # the child answered, but our own vote is still out
+    robot.on_message(ctx, 0, _state(1, 0, (0.1, 0.9), 1))
+    robot.on_message(ctx, 2, _state(1, 0, (0.1, 0.9), 1))
+    assert robot.decision == 1 and robot.frozen
+    assert _echoes(ctx) == [WaveEcho(1, True, True)]
+
+
+def test_a_deferred_vote_turns_no_after_patience_or_an_abort():
+    ctx = FakeContext(id=1, neighbours=(Neighbour(0, 0.5, 0.0, 0.5),))
+    robot = ConsensusRobot(ConsensusParams(decisions=2, patience=1.0), initial=[0.6, 0.4])
+    robot.on_start(ctx)
+    robot.on_message(ctx, 0, Data(0, Probe(1, 1)))
+    assert robot.wave.awaiting_vote
+    ctx.now = 1.5
+    robot.on_tick(ctx)
+    assert _echoes(ctx) == [WaveEcho(1, False, True)] and not robot.frozen
+    # a probe whose abort was heard first gets a no at once and freezes nobody
+    robot.on_message(
+        ctx, 0, State(2, 0, (0.6, 0.4), {1: 0}, GroupReport(0, 0, 0, 0, 0, -1, 1, 1), 2)
+    )
+    robot.on_message(ctx, 0, Data(1, Probe(2, 0)))
+    assert _echoes(ctx)[-1] == WaveEcho(2, False, True) and not robot.frozen
