@@ -37,7 +37,11 @@ from protocols.reliable import ReliableLinks
 from protocols.silence import SilenceWatch
 from swarm_des.robot import RobotContext
 
-__all__ = ["Commit", "ConsensusParams", "ConsensusRobot", "State"]
+__all__ = ["NO_WAVE", "Commit", "ConsensusParams", "ConsensusRobot", "State"]
+
+#: Wave numbers are ``(counter, root id)``: any robot leading a near-complete group may
+#: start waves, and two roots' waves must never be confused. This one precedes them all.
+NO_WAVE = (-1, -1)
 
 
 @dataclass(frozen=True)
@@ -63,7 +67,8 @@ class ConsensusParams:
     wave_fallback : float
         Start a wave after this long settled even if the size estimate is below N.
     root : int
-        The robot that starts termination waves.
+        The robot that starts termination waves on a loop. On a graph any leader of a
+        group tree may (robot 0 while it lives, with lowest-id leaders).
     eager_groups : bool
         Re-send at once when the group report changes (faster sizes, more messages).
     eager_update : bool
@@ -129,7 +134,7 @@ class State:
     p: Any  # the distribution: a read-only numpy array (or any sequence of floats)
     echo: dict[int, int]  # neighbour -> version of its distribution the sender holds
     group: Any  # GroupReport on a graph, ArcReport on a loop
-    aborted: int
+    aborted: tuple[int, int]
     fixed: bool = False  # the sender's distribution will never change again (stubborn)
 
 
@@ -137,7 +142,7 @@ class State:
 class Commit:
     """Wave ``k`` succeeded: every robot commits ``decision``."""
 
-    k: int
+    k: tuple[int, int]
     decision: int
 
 
@@ -211,21 +216,25 @@ class ConsensusRobot(Protocol):
         self._vote_deadline = math.inf
         self._sent_sub = 0  # the subtree count of our last state message
         self._ticks_quiet = 0
-        self._frozen_wave = -1
-        self._aborted = -1
+        self._frozen_wave = NO_WAVE  # the wave we hold our argmax for
+        self._aborted = NO_WAVE  # the newest wave known to have failed
+        self._commit_wave = NO_WAVE
+        self._frozen_since = math.inf
         self._next_wave = 0.0
         self._settled_since = math.inf
         self._heard_commit: set[int] = set()
         self.tree: GroupTree | None = None
         self.silence = SilenceWatch(params.silence)  # neighbours presumed crashed
         self.links = ReliableLinks(params.rto)
-        self.wave = EchoWave(self.links, self._vote, self._decide)
+        self.wave = EchoWave(self.links, self._vote, self._decide, no_wave=NO_WAVE)
 
     # -- life cycle ---------------------------------------------------------------------
     def on_start(self, ctx: RobotContext) -> None:
         self.me = ctx.id
         self.neighbours = self._find_neighbours(ctx)
         self.wave.neighbours = self.neighbours
+        # every robot of a fixed network starts now: one that never speaks has crashed
+        self.silence.expect(self.neighbours, ctx.now)
         d = self.params.decisions
         if self.p is None:
             forced = None if self.forced is None else {0: self.forced}
@@ -303,7 +312,7 @@ class ConsensusRobot(Protocol):
             self._aborted = msg.aborted
             self._dirty = True
             if self._frozen_wave <= self._aborted:
-                self._frozen_wave = -1
+                self._frozen_wave = NO_WAVE
         if rep is not old and self.params.eager_groups and self._refresh_tree():
             self._broadcast(ctx)  # sizes travel at message speed, not tick speed
         elif rep is not old and self.params.push_majority and self._subtree_count_urgent():
@@ -313,9 +322,9 @@ class ConsensusRobot(Protocol):
             self._update(ctx)  # a full round of news: no reason to wait for the tick
             if self.version != version:
                 self._broadcast(ctx)
-        if self.me == self.params.root:
+        if self._may_lead_waves():
             self._maybe_start_wave(ctx)  # the news may be what the wave waited for
-        elif self.wave.awaiting_vote:
+        if self.wave.awaiting_vote:
             self._reconsider_vote(ctx)
 
     def _subtree_count_urgent(self) -> bool:
@@ -371,6 +380,8 @@ class ConsensusRobot(Protocol):
         for table in (self._nb_msg, self._nb_group, self._nb_rx, self._used):
             table.pop(j, None)
         self._fixed.discard(j)
+        assert self.tree is not None
+        self.tree.retire(j)  # its leader claims, still relayed by others, are ghosts now
         self._recount_news()
         self._tree_dirty = self._dirty = True
         ctx.record("presumed_crashed", neighbour=j)
@@ -401,7 +412,7 @@ class ConsensusRobot(Protocol):
     @property
     def frozen(self) -> bool:
         """Whether the robot must not change its distribution now."""
-        return self._frozen_wave >= 0 or self.frozen_by_stubborn or self.committed >= 0
+        return self._frozen_wave > NO_WAVE or self.frozen_by_stubborn or self.committed >= 0
 
     def _update(self, ctx: RobotContext) -> None:
         nbs = self.neighbours
@@ -467,6 +478,20 @@ class ConsensusRobot(Protocol):
         """Neighbour weights of the disagreeing branch."""
         return [self._weight(self._nb_group[j]) for j in nbs]
 
+    def _may_lead_waves(self) -> bool:
+        """Whether this robot may start termination waves: the leader of its group tree
+        (the lowest live id of its group, or the steadiest with ``senior_leader``), so
+        that when the designated first root crashes the next leader takes over."""
+        tree = self.tree
+        return tree is not None and tree.report.leader == self.me
+
+    def _fallback_allowed(self) -> bool:
+        """Whether a wave may start after ``wave_fallback`` settled seconds although the
+        group looks short of the quorum (crashed robots never report): only for a group
+        of over half of N, so small groups' leaders do not flood the swarm with waves."""
+        assert self.tree is not None
+        return 2 * self.tree.report.size > self.tree.n
+
     def _wave_value(self) -> int:
         """What a termination wave asks every robot to hold (here: the argmax)."""
         return self.decision
@@ -501,9 +526,9 @@ class ConsensusRobot(Protocol):
 
     # -- termination --------------------------------------------------------------------
     def _maybe_start_wave(self, ctx: RobotContext) -> None:
-        if ctx.id != self.params.root or self.wave.active:
+        if self.wave.active or not self._may_lead_waves() or self.committed >= 0:
             return
-        if self._frozen_wave >= 0 or self.committed >= 0:
+        if self._frozen_wave > NO_WAVE and not self._frozen_for_a_lost_wave(ctx):
             return
         if not self.settled:
             self._settled_since = math.inf
@@ -513,16 +538,30 @@ class ConsensusRobot(Protocol):
         assert self.tree is not None
         whole = self.tree.report.size >= self.params.wave_quorum * ctx.config.robots
         waited = ctx.now - self._settled_since >= self.params.wave_fallback
+        waited = waited and self._fallback_allowed()
         if ctx.now >= self._next_wave and (whole or waited):
-            self.wave.start(ctx, max(self.wave.k, self._aborted) + 1, self._wave_value())
+            count = max(self.wave.k[0], self._aborted[0]) + 1
+            ctx.record("wave_start", k=(count, self.me), decision=int(self._wave_value()))
+            self.wave.start(ctx, (count, self.me), self._wave_value())
 
-    def _vote(self, ctx: RobotContext, k: int, decision: Any) -> bool | None:
+    def _frozen_for_a_lost_wave(self, ctx: RobotContext) -> bool:
+        """Whether we, a leader, have held our argmax for another root's wave so long
+        (``wave_fallback``) that its root must be gone: a root that crashed mid-wave
+        leaves its yes-voters frozen for ever. Our own, newer wave then takes them over
+        (they stay frozen, now for it); if the old root was alive after all, the newer
+        wave just fails its wave at every robot it reaches: safe either way."""
+        return (
+            self._frozen_wave[1] != self.me
+            and ctx.now - self._frozen_since >= self.params.wave_fallback
+        )
+
+    def _vote(self, ctx: RobotContext, k: tuple[int, int], decision: Any) -> bool | None:
         if self.committed >= 0 or k <= self._aborted:
             # (a failed wave's abort can overtake its probe: freezing for it would be for
             # good, since that abort has already been heard)
             return False
         if self._wave_value() == decision:
-            self._frozen_wave = k  # hold the argmax until this wave's outcome is known
+            self._freeze(ctx, k)
             return True
         if self.params.wave_quorum >= 1.0 or self.settled:
             return False  # settled on another value: this wave cannot succeed soon
@@ -531,6 +570,11 @@ class ConsensusRobot(Protocol):
         self._vote_deadline = ctx.now + self.params.patience
         return None
 
+    def _freeze(self, ctx: RobotContext, k: tuple[int, int]) -> None:
+        """Hold the argmax until wave k's outcome is known (a yes vote)."""
+        self._frozen_wave = k
+        self._frozen_since = ctx.now
+
     def _reconsider_vote(self, ctx: RobotContext) -> None:
         """Cast a deferred vote once the robot holds the wave's value (yes, and freeze),
         has settled on another (no) or has waited ``patience`` (no)."""
@@ -538,24 +582,28 @@ class ConsensusRobot(Protocol):
         if wave.k <= self._aborted:
             wave.cast(ctx, False)  # its abort arrived first
         elif self._wave_value() == wave.payload:
-            self._frozen_wave = wave.k
+            self._freeze(ctx, wave.k)
             wave.cast(ctx, True)
         elif ctx.now >= self._vote_deadline or self.settled:
             wave.cast(ctx, False)
 
-    def _decide(self, ctx: RobotContext, k: int, decision: Any, ok: bool) -> None:
-        ctx.record("wave", k=k, decision=int(decision), ok=ok)
+    def _decide(self, ctx: RobotContext, k: tuple[int, int], decision: Any, ok: bool) -> None:
+        # a wave that reached no majority of the N robots may have run inside a partition
+        # (or on stale size estimates): the robots cut off could hold another decision
+        ok = ok and 2 * self.wave.count > ctx.config.robots
+        ctx.record("wave", k=k, decision=int(decision), ok=ok, voters=self.wave.count)
         if ok:
             self._commit(ctx, k, int(decision))
             return
         self._aborted = max(self._aborted, k)
-        self._frozen_wave = -1
+        self._frozen_wave = NO_WAVE
         self._next_wave = ctx.now + self.params.wave_backoff
         self._settled_since = math.inf
         self._broadcast(ctx)
 
-    def _commit(self, ctx: RobotContext, k: int, decision: int) -> None:
+    def _commit(self, ctx: RobotContext, k: tuple[int, int], decision: int) -> None:
         self.committed = decision
+        self._commit_wave = k
         self.commit_time = ctx.now
         ctx.record("commit", k=k, decision=decision, own=self.decision)
         ctx.set_state(f"committed{decision}")
@@ -566,4 +614,4 @@ class ConsensusRobot(Protocol):
             if self.links.idle:
                 ctx.pause_ticks()  # everyone around knows: let the run go quiescent
             return
-        ctx.broadcast(Commit(self.wave.k, self.committed))
+        ctx.broadcast(Commit(self._commit_wave, self.committed))

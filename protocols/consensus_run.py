@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import networkx as nx
 import numpy as np
 
 from protocols import rules
@@ -34,29 +35,47 @@ def consensus_config(placement: Placement, **overrides: Any) -> SwarmConfig:
 
 class AgreementWatch(Observer):
     """Exact time of first global agreement, from the robots' state-change events, and an
-    exact check, at every commit event, that no robot's argmax differs from the commit."""
+    exact check, at every commit event, that no robot's argmax differs from the commit.
 
-    def __init__(self, robots: int) -> None:
+    "No robot" means every live robot the committer can still reach through live robots
+    of ``graph``: robots that crashes cut off for good can never be told anything."""
+
+    def __init__(self, robots: int, graph: nx.Graph | None = None) -> None:
         self.decision: dict[int, int] = {}
         self.count: dict[int, int] = {}
         self.robots = robots
+        self.graph = graph
         self.first = math.nan
         self.early_commit = False
+        self._parts: tuple[frozenset[int], list[set[int]]] | None = None
 
     def on_event(self, sim: Simulation, event: TraceEvent) -> None:
         if event.kind == "commit":
             # exact check at the instant of every commit: no live robot's argmax may differ
             decision = event.get("decision")
-            live = (r for r, rb in zip(sim.protocols, sim.robots, strict=True) if not rb.crashed)
-            if any(r.decision != decision for r in live):
+            others = self._reachable(sim, event.robot)
+            if any(sim.protocols[i].decision != decision for i in others):
                 self.early_commit = True
             return
-        if event.kind != "state" or not math.isnan(self.first):
+        if not math.isnan(self.first):
+            return
+        if event.kind == "crash":
+            # a crashed robot is out of the agreement (crash-stop): one robot fewer to agree
+            self.robots -= 1
+            old = self.decision.pop(event.robot, None)
+            if old is not None:
+                self.count[old] -= 1
+            if self.robots > 0 and self.robots in self.count.values():
+                self.first = event.time
+            return
+        if event.kind != "state":
             return
         label = str(event.get("state"))
         if not label.startswith("d"):
             return
         new = int(label[1:])
+        if sim.robots[event.robot].crashed:
+            return
         old = self.decision.get(event.robot)
         if old is not None:
             self.count[old] -= 1
@@ -64,6 +83,22 @@ class AgreementWatch(Observer):
         self.count[new] = self.count.get(new, 0) + 1
         if self.count[new] == self.robots:
             self.first = event.time
+
+    def parts(self, sim: Simulation) -> list[set[int]]:
+        """The live robots, split where crashes cut the network (observer side)."""
+        crashed = frozenset(i for i, rb in enumerate(sim.robots) if rb.crashed)
+        if self._parts is None or self._parts[0] != crashed:
+            if not crashed or self.graph is None:
+                found = [set(range(len(sim.robots))) - crashed]
+            else:
+                live = self.graph.subgraph(i for i in self.graph if i not in crashed)
+                found = [set(c) for c in nx.connected_components(live)]
+            self._parts = (crashed, found)
+        return self._parts[1]
+
+    def _reachable(self, sim: Simulation, robot: int) -> list[int]:
+        """The live robots connected to ``robot`` through live robots."""
+        return sorted(next((c for c in self.parts(sim) if robot in c), ()))
 
 
 @dataclass
@@ -77,8 +112,8 @@ class ConsensusMetrics:
     first_agreement_time: float = math.nan  # set from AgreementWatch at the end
     early_commit: bool = False
 
-    def sample(self, sim: Simulation, edges: np.ndarray) -> None:
-        """Measure the swarm now."""
+    def sample(self, sim: Simulation, edges: np.ndarray, watch: AgreementWatch) -> None:
+        """Measure the swarm now (``watch`` tells which robots crashes cut apart)."""
         robots = [r for r, rb in zip(sim.protocols, sim.robots, strict=True) if not rb.crashed]
         dec = np.array([r.decision for r in robots])
         if (dec < 0).any():
@@ -88,9 +123,13 @@ class ConsensusMetrics:
         self.groups.append(count)
         self.entropy_sum.append(float(sum(rules.entropy(r.p) for r in robots if r.p is not None)))
         self.agreeing.append(float(np.bincount(dec).max() / len(dec)))
-        committed = {r.committed for r in robots if r.committed >= 0}
-        if committed and (len(committed) > 1 or (dec != next(iter(committed))).any()):
-            self.early_commit = True  # a robot committed while some argmax differs
+        for part in watch.parts(sim):
+            members = [sim.protocols[i] for i in part]
+            committed = {r.committed for r in members if r.committed >= 0}
+            if committed and (
+                len(committed) > 1 or any(r.decision not in committed for r in members)
+            ):
+                self.early_commit = True  # a robot committed while some argmax differs
 
 
 def run_consensus_sim(
@@ -133,13 +172,13 @@ def run_consensus_sim(
         row = None if initial is None else initial[i]
         return robot_type(params, row, stub.get(i), force.get(i))
 
-    watch = AgreementWatch(cfg.robots)
+    watch = AgreementWatch(cfg.robots, placement.graph)
     sim = Simulation(cfg, factory, seed=seed, positions=placement.positions, observers=(watch,))
     edges = np.array(sorted(placement.graph.edges), dtype=np.int64).reshape(-1, 2)
     metrics = ConsensusMetrics()
 
     def observe(s: Simulation) -> bool:
-        metrics.sample(s, edges)
+        metrics.sample(s, edges, watch)
         return all(r.committed >= 0 for r in _live(s))
 
     start = time.perf_counter()

@@ -4,9 +4,10 @@ A root starts wave ``k`` with a payload; every robot takes the first sender as i
 *votes* on the payload (the protocol decides, and may freeze its state while it votes yes),
 forwards the probe to its other neighbours, and echoes the conjunction of its subtree's
 votes to its parent. When the root has every echo it knows whether *every* robot voted
-yes. Because each yes-voter holds its vote until it hears the wave's outcome, a yes from
-everyone means everyone held the same thing at the instant the root decided: the basis of
-termination (consensus) and finality (role assignment) detection.
+yes, and how many robots voted (:attr:`EchoWave.count`). Because each yes-voter holds its
+vote until it hears the wave's outcome, a yes from everyone means everyone held the same
+thing at the instant the root decided: the basis of termination (consensus) and finality
+(role assignment) detection.
 
 A robot may also *defer* its vote (``vote`` returns ``None``) and cast it later with
 :meth:`EchoWave.cast`: the probe still travels on at once, so a wave can go out while the
@@ -34,17 +35,19 @@ __all__ = ["EchoWave", "Probe", "WaveEcho"]
 class Probe:
     """Wave ``k`` asks the receiver to vote on ``payload``."""
 
-    k: int
+    k: Any
     payload: Any
 
 
 @dataclass(frozen=True, slots=True)
 class WaveEcho:
-    """Answer to a probe of wave ``k``: ``ok`` for the whole subtree, or not a child."""
+    """Answer to a probe of wave ``k``: ``ok`` for the whole subtree, or not a child;
+    ``count`` robots voted in the subtree."""
 
-    k: int
+    k: Any
     ok: bool
     child: bool
+    count: int = 0
 
 
 class EchoWave:
@@ -59,6 +62,17 @@ class EchoWave:
         ``None`` defers the vote until :meth:`cast`.
     decide : callable
         ``decide(ctx, k, payload, ok)``, called at the root when wave ``k`` completes.
+    no_wave : int or tuple
+        The wave number before the first wave. Wave numbers only need to be ordered:
+        with several possible roots, ``(counter, root id)`` keeps every wave distinct.
+
+    Notes
+    -----
+    A robot in wave k that is probed by a newer wave leaves k and, unless it already
+    echoed, fails k (a no to its parent, or a failed outcome if it is k's root); a probe of
+    an older wave is answered with a no. With one root the newer wave only comes after
+    the older one was decided, so this changes nothing; with several roots it keeps a
+    wave from succeeding on robots that were counted in another.
     """
 
     __slots__ = (
@@ -74,6 +88,8 @@ class EchoWave:
         "echoed",
         "is_root",
         "voted",
+        "no_wave",
+        "count",
     )
 
     def __init__(
@@ -81,12 +97,15 @@ class EchoWave:
         links: ReliableLinks,
         vote: Callable[[RobotContext, int, Any], bool],
         decide: Callable[[RobotContext, int, Any, bool], None],
+        no_wave: Any = -1,
     ) -> None:
         self.links = links
         self.vote = vote
         self.decide = decide
         self.neighbours: tuple[int, ...] = ()
-        self.k = -1
+        self.no_wave = no_wave
+        self.k: Any = no_wave
+        self.count = 0  # robots that voted in our subtree (at the root: in the wave)
         self.payload: Any = None
         self.parent = -1
         self.pending: set[int] = set()
@@ -98,7 +117,7 @@ class EchoWave:
     @property
     def active(self) -> bool:
         """Whether this robot is inside an unfinished wave."""
-        return self.k >= 0 and not self.echoed
+        return self.k != self.no_wave and not self.echoed
 
     @property
     def awaiting_vote(self) -> bool:
@@ -113,13 +132,25 @@ class EchoWave:
         self.ok = self.ok and ok
         self._maybe_finish(ctx)
 
-    def start(self, ctx: RobotContext, k: int, payload: Any) -> None:
+    def start(self, ctx: RobotContext, k: Any, payload: Any) -> None:
         """Start wave ``k`` as root (k must exceed every earlier wave)."""
+        self._leave(ctx)
         self.is_root = True
         self._join(ctx, k, payload, parent=-1)
 
-    def _join(self, ctx: RobotContext, k: int, payload: Any, parent: int) -> None:
+    def _leave(self, ctx: RobotContext) -> None:
+        """Fail the wave we are still in, if any: a newer one takes us."""
+        if not self.active:
+            return
+        self.echoed = True
+        if self.is_root:
+            self.decide(ctx, self.k, self.payload, False)
+        else:
+            self.links.send(ctx, self.parent, WaveEcho(self.k, False, True))
+
+    def _join(self, ctx: RobotContext, k: Any, payload: Any, parent: int) -> None:
         self.k, self.payload, self.parent = k, payload, parent
+        self.count = 1
         self.pending = {j for j in self.neighbours if j != parent}
         self.echoed = False
         vote = self.vote(ctx, k, payload)
@@ -133,16 +164,19 @@ class EchoWave:
         """Process a wave message (already unwrapped by the links); False if not ours."""
         if isinstance(msg, Probe):
             if msg.k > self.k:
+                self._leave(ctx)
                 self.is_root = False
                 self._join(ctx, msg.k, msg.payload, parent=sender)
             else:
-                # already in this wave (or a newer one): the sender is not our child
-                self.links.send(ctx, sender, WaveEcho(msg.k, True, False))
+                # already in this wave: the sender is not our child; an older wave: we
+                # were counted in a newer one, so the older must not succeed on us
+                self.links.send(ctx, sender, WaveEcho(msg.k, msg.k == self.k, False))
             return True
         if isinstance(msg, WaveEcho):
             if msg.k == self.k and sender in self.pending:
                 self.pending.discard(sender)
                 self.ok = self.ok and msg.ok
+                self.count += msg.count
                 self._maybe_finish(ctx)
             return True
         return False
@@ -166,4 +200,4 @@ class EchoWave:
         if self.is_root:
             self.decide(ctx, self.k, self.payload, self.ok)
         else:
-            self.links.send(ctx, self.parent, WaveEcho(self.k, self.ok, True))
+            self.links.send(ctx, self.parent, WaveEcho(self.k, self.ok, True, self.count))

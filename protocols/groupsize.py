@@ -73,6 +73,17 @@ class GroupTree:
             if epoch > known.get(who, -1):
                 known[who] = epoch
 
+    def retire(self, who: int) -> None:
+        """Robot ``who`` is presumed crashed: treat its claims as a leader as stale.
+
+        A crashed robot's epoch never grows again, so without this its leader claims,
+        relayed from robot to robot, would live on (each hop adds one, up to N). Bumping
+        the epoch we know of makes them stale, and the news spreads at message speed."""
+        newer = self.known_epoch.get(who, 0) + 1
+        self.known_epoch[who] = newer
+        self.news = [(w, e) for w, e in self.news if w != who][-(_NEWS_KEPT - 1) :]
+        self.news.append((who, newer))
+
     def _know(self, who: int, epoch: int) -> None:
         if epoch > self.known_epoch.get(who, -1):
             self.known_epoch[who] = epoch

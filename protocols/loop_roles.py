@@ -61,6 +61,9 @@ class ArcCounter:
     def learn(self, sender: int, rep: ArcReport) -> None:
         """Nothing to learn beyond the report itself."""
 
+    def retire(self, who: int) -> None:
+        """Nothing to retire: arc counts have no leaders."""
+
     def update(self, decision: int, epoch: int, reports: dict[int, ArcReport]) -> ArcReport:
         """Recompute the counts from the neighbours' latest reports."""
         n, lft, rgt = self.n, reports.get(self.left), reports.get(self.right)
@@ -116,6 +119,12 @@ class LoopRobot(ConsensusRobot):
 
     def _find_neighbours(self, ctx: RobotContext) -> tuple[int, ...]:
         return (self.left, self.right)
+
+    def _may_lead_waves(self) -> bool:
+        return self.me == self.params.root  # arc counters elect no leader
+
+    def _fallback_allowed(self) -> bool:
+        return True  # arc counts stop at d: the fallback is how loop waves start
 
     def _new_estimator(self, ctx: RobotContext) -> Any:
         return ArcCounter(self.params.decisions, self.left, self.right, self.roles)

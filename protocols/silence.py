@@ -5,7 +5,9 @@ seconds presumes it crashed (crash-stop faults). Protocols send state or digests
 periodically, so a live neighbour in range is silent that long only if every message in a
 row was lost, or if a partition cut the link for longer than ``limit``: the detector cannot
 tell a long partition from a crash. A presumed-crashed neighbour that speaks again is taken
-back. Neighbours never heard from are never suspected (they may not have started yet).
+back. Neighbours never heard from are suspected only once the protocol said when it
+expected to hear from them (:meth:`SilenceWatch.expect`): where every robot starts at
+once, a neighbour that never speaks has crashed before it could.
 """
 
 from __future__ import annotations
@@ -40,6 +42,11 @@ class SilenceWatch:
         self.limit = limit
         self.last: dict[int, float] = {}
         self.dropped: set[int] = set()
+
+    def expect(self, neighbours: tuple[int, ...], now: float) -> None:
+        """Start the clock for neighbours not heard from yet, as if heard at ``now``."""
+        for j in neighbours:
+            self.last.setdefault(j, now)
 
     def heard(self, j: int, now: float) -> bool:
         """Note a message from ``j``; True if ``j`` had been presumed crashed."""

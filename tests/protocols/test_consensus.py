@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from protocols import rules
-from protocols.consensus import ConsensusParams, ConsensusRobot, State
+from protocols.consensus import NO_WAVE, ConsensusParams, ConsensusRobot, State
 from protocols.consensus_run import consensus_config, run_consensus_sim
 from protocols.echo_wave import Probe, WaveEcho
 from protocols.groupsize import GroupReport
@@ -112,11 +112,11 @@ def test_fixed_neighbour_counts_as_fresh():
     # it neither blocks sharpening (rule ii) nor counts as news twice (rule i)
     robot, ctx = _fake((1,))
     rep = GroupReport(0, 0, 1, 0, 0, -1, 1, 1)
-    robot.on_message(ctx, 1, State(1, 0, (0.62, 0.38), {0: 0}, rep, -1, True))
+    robot.on_message(ctx, 1, State(1, 0, (0.62, 0.38), {0: 0}, rep, NO_WAVE, True))
     assert robot.updates == 0  # no neighbour can still change: no eager round
     robot.on_tick(ctx)
     assert robot.updates == 1 and robot.sharpenings == 1
-    robot.on_message(ctx, 1, State(2, 0, (0.62, 0.38), {0: 1}, rep, -1, True))
+    robot.on_message(ctx, 1, State(2, 0, (0.62, 0.38), {0: 1}, rep, NO_WAVE, True))
     robot.on_tick(ctx)
     assert robot.updates == 1  # nothing new
 
@@ -130,7 +130,7 @@ def _fake(nbs: tuple[int, ...]) -> tuple[ConsensusRobot, FakeContext]:
 
 def _state(seq: int, version: int, p: tuple[float, float], decision: int) -> State:
     rep = GroupReport(decision, 0, 1, 0, 0, -1, 1, 1)
-    return State(seq, version, p, {0: 0}, rep, -1)
+    return State(seq, version, p, {0: 0}, rep, NO_WAVE)
 
 
 def test_update_only_on_new_information_and_sharpen_only_on_fresh():
@@ -154,7 +154,7 @@ def test_update_only_on_new_information_and_sharpen_only_on_fresh():
 
 def test_disagreeing_branch_weights_by_group_size():
     robot, ctx = _fake((1,))
-    msg = State(1, 0, (0.1, 0.9), {0: 0}, GroupReport(1, 0, 1, 0, 0, -1, 9, 9), -1)
+    msg = State(1, 0, (0.1, 0.9), {0: 0}, GroupReport(1, 0, 1, 0, 0, -1, 9, 9), NO_WAVE)
     robot.on_message(ctx, 1, msg)
     assert robot.decision == 1  # pulled to the bigger group's decision
     assert not robot.settled
@@ -180,7 +180,7 @@ class _HastyRobot(ConsensusRobot):
 
     def _maybe_start_wave(self, ctx):
         if ctx.id == 0 and not self.wave.active and self.committed < 0:
-            self.wave.start(ctx, self.wave.k + 1, self.decision)
+            self.wave.start(ctx, (self.wave.k[0] + 1, 0), self.decision)
 
 
 def test_observer_catches_a_protocol_that_commits_early():
@@ -191,27 +191,33 @@ def test_observer_catches_a_protocol_that_commits_early():
     assert summary["early_commit"] or not summary["agreement"]
 
 
-@pytest.mark.parametrize("crash_at", [0.3, 0.8])
-def test_a_crashed_neighbour_is_dropped_and_the_others_commit(crash_at):
+@pytest.mark.parametrize("when", ["early", "mid-wave"])
+def test_a_crashed_neighbour_is_dropped_and_the_others_commit(when):
     # robot 1 (a neighbour of the wave root, not a cut vertex of 30-1) crashes before the
-    # commit: at 0.8 s the first wave (started at 0.76 s, complete at 0.91 s in the
-    # crash-free run) is already waiting for its echo. Without
-    # crash detection nobody ever commits; with it the wave that lost robot 1 fails and
-    # the retry, without robot 1, commits every live robot to one decision.
+    # commit: early (0.3 s), or 4 ms after the first wave of the crash-free run starts,
+    # before its probe can reach robot 1 (latency >= 5 ms), so that wave waits for its
+    # echo. Without crash detection nobody ever commits; with it
+    # the wave that lost robot 1 fails and the retry, without robot 1, commits every live
+    # robot to one decision.
     from swarm_des.config import Crash, FaultConfig
 
     pl = place_network(load_network("30-1"))
+    params = ConsensusParams(decisions=3)
+    crash_at = 0.3
+    if when == "mid-wave":
+        _, _, free, _ = run_consensus_sim(pl, params, seed=1, until=30.0)
+        crash_at = next(e.time for e in free.trace if e.kind == "wave_start") + 0.004
     faults = FaultConfig(crashes=(Crash(robot=1, time=crash_at),))
     cfg = consensus_config(pl, faults=faults)
-    summary, _, result, _ = run_consensus_sim(
-        pl, ConsensusParams(decisions=3), seed=1, config=cfg, until=30.0
-    )
+    summary, _, result, _ = run_consensus_sim(pl, params, seed=1, config=cfg, until=30.0)
     assert summary["crashed"] == 1
     assert summary["agreement"] and not summary["early_commit"]
-    assert summary["commit_time"] < 3.0 + 3.0 + 2.0  # silence + wave fallback + slack
+    assert summary["commit_time"] < crash_at + 3.0 + 3.0 + 2.0  # silence + fallback + slack
     dropped = {e.get("neighbour") for e in result.trace if e.kind == "presumed_crashed"}
     assert dropped == {1}
-    if crash_at == 0.8:
+    if when == "mid-wave":
+        waves = [e.get("ok") for e in result.trace if e.kind == "wave"]
+        assert waves[0] is False and waves[-1] is True  # the wave that lost it failed
         blocked, *_ = run_consensus_sim(
             pl, ConsensusParams(decisions=3, silence=0.0), seed=1, config=cfg, until=10.0
         )
@@ -245,31 +251,75 @@ def test_a_robot_not_yet_holding_the_wave_decision_defers_its_vote():
     ctx = FakeContext(id=1, neighbours=(Neighbour(0, 0.5, 0.0, 0.5), Neighbour(2, -0.5, 0.0, 0.5)))
     robot = ConsensusRobot(ConsensusParams(decisions=2), initial=[0.6, 0.4])
     robot.on_start(ctx)
-    robot.on_message(ctx, 0, Data(0, Probe(1, 1)))
+    robot.on_message(ctx, 0, Data(0, Probe((1, 0), 1)))
     assert robot.wave.awaiting_vote and not robot.frozen
     assert any(
         to == 2 and isinstance(f.payload, Probe) for to, f in ctx.sent if isinstance(f, Data)
     )
-    robot.on_message(ctx, 2, Data(0, WaveEcho(1, True, True)))
+    robot.on_message(ctx, 2, Data(0, WaveEcho((1, 0), True, True, 1)))
     assert _echoes(ctx) == []  # the child answered, but our own vote is still out
     robot.on_message(ctx, 0, _state(1, 0, (0.1, 0.9), 1))
     robot.on_message(ctx, 2, _state(1, 0, (0.1, 0.9), 1))
     assert robot.decision == 1 and robot.frozen
-    assert _echoes(ctx) == [WaveEcho(1, True, True)]
+    assert _echoes(ctx) == [WaveEcho((1, 0), True, True, 2)]
 
 
 def test_a_deferred_vote_turns_no_after_patience_or_an_abort():
     ctx = FakeContext(id=1, neighbours=(Neighbour(0, 0.5, 0.0, 0.5),))
     robot = ConsensusRobot(ConsensusParams(decisions=2, patience=1.0), initial=[0.6, 0.4])
     robot.on_start(ctx)
-    robot.on_message(ctx, 0, Data(0, Probe(1, 1)))
+    robot.on_message(ctx, 0, Data(0, Probe((1, 0), 1)))
     assert robot.wave.awaiting_vote
     ctx.now = 1.5
     robot.on_tick(ctx)
-    assert _echoes(ctx) == [WaveEcho(1, False, True)] and not robot.frozen
+    assert _echoes(ctx) == [WaveEcho((1, 0), False, True, 1)] and not robot.frozen
     # a probe whose abort was heard first gets a no at once and freezes nobody
     robot.on_message(
-        ctx, 0, State(2, 0, (0.6, 0.4), {1: 0}, GroupReport(0, 0, 0, 0, 0, -1, 1, 1), 2)
+        ctx, 0, State(2, 0, (0.6, 0.4), {1: 0}, GroupReport(0, 0, 0, 0, 0, -1, 1, 1), (2, 0))
     )
-    robot.on_message(ctx, 0, Data(1, Probe(2, 0)))
-    assert _echoes(ctx)[-1] == WaveEcho(2, False, True) and not robot.frozen
+    robot.on_message(ctx, 0, Data(1, Probe((2, 0), 0)))
+    assert _echoes(ctx)[-1] == WaveEcho((2, 0), False, True, 1) and not robot.frozen
+
+
+@pytest.mark.parametrize(
+    ("crash_at", "seed"),
+    [(0.0, 0), (0.3, 2), (0.8, 1)],  # before speaking; mid-wave (all frozen for it); later
+)
+def test_the_next_leader_takes_over_when_the_first_root_crashes(crash_at, seed):
+    # robot 0 leads waves while it lives. At 0.0 s it never speaks (its neighbours
+    # presume it crashed after `silence`); with seed 2 it crashes at 0.3 s just after
+    # starting a wave that froze every yes-voter; with seed 1 at 0.8 s before the commit.
+    # In each case the next leader (robot 1) starts a newer wave and every live robot
+    # commits one decision.
+    from swarm_des.config import Crash, FaultConfig
+
+    pl = place_network(load_network("30-1"))
+    cfg = consensus_config(pl, faults=FaultConfig(crashes=(Crash(robot=0, time=crash_at),)))
+    summary, _, result, _ = run_consensus_sim(
+        pl, ConsensusParams(decisions=3), seed=seed, config=cfg, until=30.0
+    )
+    assert summary["crashed"] == 1
+    assert summary["agreement"] and not summary["early_commit"]
+    waves = [e for e in result.trace if e.kind == "wave" and e.get("ok")]
+    assert waves and waves[-1].robot != 0
+    assert waves[-1].get("voters") == 29
+    # the observer's first agreement counts the live robots only
+    assert summary["first_agreement_time"] <= summary["commit_time"]
+
+
+def test_a_wave_short_of_a_majority_commits_nobody():
+    # robot 14's only neighbours (0, 1) crash: it is cut off and leads its own group of
+    # one. It never commits (no majority can vote); the 27 others do, and the observer
+    # counts only the robots a committer can still reach.
+    from swarm_des.config import Crash, FaultConfig
+
+    pl = place_network(load_network("30-1"))
+    crashes = tuple(Crash(robot=r, time=t) for r, t in ((0, 0.3), (1, 0.3), (2, 0.5)))
+    cfg = consensus_config(pl, faults=FaultConfig(crashes=crashes))
+    summary, sim, _, _ = run_consensus_sim(
+        pl, ConsensusParams(decisions=3), seed=1, config=cfg, until=15.0
+    )
+    assert not summary["early_commit"]
+    assert sim.protocols[14].committed == -1
+    rest = [r for r in sim.protocols if r.me not in (0, 1, 2, 14)]
+    assert len({r.committed for r in rest}) == 1 and rest[0].committed >= 0
