@@ -35,6 +35,38 @@ def _check(summary: dict, robots: int) -> None:
     assert summary["robots"] == robots
 
 
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    size=st.integers(4, 80),
+    seed=st.integers(0, 2**16),
+    d=st.integers(2, 8),
+    pick=st.floats(0.0, 1.0, exclude_max=True),
+    crash_at=st.floats(0.0, 2.0),
+    loss=st.floats(0.0, 0.2),
+)
+def test_property_a_crash_anywhere_still_ends_in_one_decision(size, seed, d, pick, crash_at, loss):
+    # one robot that is not a cut vertex (any robot, the first root included) crashes at
+    # any time: every other robot still commits one decision, never early
+    import networkx as nx
+
+    from swarm_des.config import Crash, FaultConfig
+
+    net = generate_network(size, seed)
+    pl = place_network(net)
+    safe = sorted(set(pl.graph) - set(nx.articulation_points(pl.graph)))
+    victim = safe[int(pick * len(safe))]
+    faults = FaultConfig(crashes=(Crash(robot=victim, time=crash_at),))
+    cfg = consensus_config(pl, radio=RadioConfig(loss=loss), faults=faults)
+    summary, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=d), seed=seed, config=cfg, until=CAP
+    )
+    if summary["crashed"] == 0:  # everyone committed before the crash time
+        _check(summary, size)
+        return
+    assert summary["agreement"] and not summary["early_commit"], summary
+    assert summary["commit_time"] < CAP
+
+
 @pytest.mark.parametrize("d", [2, 10, 30])
 def test_consensus_on_30_1(d):
     pl = place_network(load_network("30-1"))
