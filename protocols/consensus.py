@@ -315,8 +315,15 @@ class ConsensusRobot(Protocol):
                 self._frozen_wave = NO_WAVE
         if rep is not old and self.params.eager_groups and self._refresh_tree():
             self._broadcast(ctx)  # sizes travel at message speed, not tick speed
-        elif rep is not old and self.params.push_majority and self._subtree_count_urgent():
-            self._broadcast(ctx)  # the end-game convergecast: at message speed
+        elif (
+            rep is not old
+            and self.params.push_majority
+            and (rep.parent == self.me or (old is not None and old.parent == self.me))
+            and self._subtree_count_urgent()
+        ):
+            # a child's count changed (or a child came or went): the end-game
+            # convergecast runs at message speed
+            self._broadcast(ctx)
         if fresh_round:
             version = self.version
             self._update(ctx)  # a full round of news: no reason to wait for the tick
