@@ -10,14 +10,25 @@ Default design (robust):
 * **Gradients learned by messages**: a copy carries the sender's hop count from the
   source. A robot relays a new claim only to neighbours not known to be at most as far
   from the source as itself; after the first flood this is the reference's BFS relay.
-* **State-based CHECK** after every merge, not only on the incoming claim.
+  Claims to relay are collected for ``batch`` seconds and flushed as one batch per
+  neighbour; the gradient test is made at the flush, with all that was learned meanwhile.
+* **Neighbour elimination**: digests also carry the sender's neighbours, so a robot knows
+  which of its own neighbours hear a given neighbour. A flush of ``j`` reaches all of
+  ``j``'s neighbours at once, so a claim accepted from ``j`` is not relayed to those, and a
+  copy from ``j`` of a claim we hold already strikes it from their relay queues.
+* **State-based CHECK** after every merge, not only on the incoming claim (the entries
+  that just changed are the only ones that can beat us: see :meth:`RolesRobot._check`).
 * **Anti-entropy**: every ``gossip`` ticks a robot broadcasts the sequence numbers it holds;
-  a neighbour that holds newer entries sends them back. Lost claims are repaired.
+  a neighbour that has held newer entries for ``settle`` seconds sends them back (younger
+  ones are most likely still on their way by relay). Lost claims are repaired.
 * **Finality**: robot 0, once its view is a full permutation that has not changed for a
-  while, starts an echo wave carrying a digest of its view (roles and sequence numbers). A
-  robot votes yes iff its own view is a permutation with that digest. All yes means every
-  view was the same permutation and nobody held a newer claim, so it can never change: the
-  root floods ``Final`` and robots act on their roles.
+  while (longer the farther the farthest robot is), starts an echo wave carrying a digest
+  of its view (roles and sequence numbers). A robot votes yes iff its own view is a
+  permutation with that digest. All yes means every view was the same permutation and
+  nobody held a newer claim, so it can never change: the root floods ``Final`` and robots
+  act on their roles.
+
+A claim is made once, as an immutable :data:`Entry`: views and relayed copies share it.
 
 ``RolesParams(reference=True)`` is the reference-faithful relay: gradient relay, no
 retransmission, ``>=`` test on the incoming claim only, and a sticky local ``done`` flag.
@@ -42,6 +53,8 @@ from swarm_des.robot import RobotContext
 
 __all__ = ["Claim", "ClaimBatch", "Final", "RolesParams", "RolesRobot", "SeqDigest"]
 
+_Split = tuple[tuple[int, ...], tuple[int, ...]]
+
 
 @dataclass(frozen=True)
 class RolesParams:
@@ -59,7 +72,12 @@ class RolesParams:
         Claims to relay are collected for this long and sent as one batch per neighbour
         (0 = one message per claim, as the reference).
     quiet : float
-        The root's view must be unchanged for this long before a finality wave.
+        The root's view must be unchanged for this long before a finality wave...
+    quiet_hop : float
+        ... and for this long per hop of the root's eccentricity (its largest hop count to
+        a source, learned from the copies): a claim made far away reaches the root about
+        that much later, and a wave that starts before every view settled fails, which
+        costs a whole round trip and ``wave_backoff``.
     rto : float
         Retransmission time-out of the wave's reliable links.
     wave_backoff : float
@@ -70,6 +88,11 @@ class RolesParams:
         A neighbour silent this long (seconds; digests come every ``gossip`` ticks) is
         presumed crashed (:class:`protocols.silence.SilenceWatch`): no more relays to it,
         and a finality wave waiting for it fails and is retried without it. 0 = never.
+    settle : float
+        An anti-entropy answer offers only entries held at least this long (seconds):
+        while a claim is younger, the neighbour that lacks it most likely has a relayed
+        copy on its way (a flush waits ``batch``, and the digest and the copy each take
+        up to a radio latency), so answering would only duplicate it.
     """
 
     reference: bool = False
@@ -77,14 +100,22 @@ class RolesParams:
     gossip: int = 4
     batch: float = 0.01
     quiet: float = 0.1
+    quiet_hop: float = 0.01
     rto: float = 0.06
     wave_backoff: float = 0.2
     root: int = 0
     silence: float = 3.0
+    settle: float = 0.05
 
     def __post_init__(self) -> None:
         if self.relay not in ("gradient", "flood"):
             raise ValueError(f"relay: must be 'gradient' or 'flood', got {self.relay!r}")
+
+
+#: One entry of a view, and of a batch: ``(source, seq, role, value)``, robot ``source``
+#: holds ``role`` with preference ``value`` (its ``seq``-th claim). The claimant makes the
+#: tuple once; views and relayed copies share it by reference, as it never changes.
+Entry = tuple[int, int, int, float]
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,26 +133,33 @@ class Claim:
 @dataclass(frozen=True, slots=True)
 class ClaimBatch:
     """Several entries at once (relayed claims, or an anti-entropy answer), in ascending
-    source order, as columns: entry ``i`` is ``Claim(sources[i], roles[i], values[i],
-    seqs[i], hops[i])``. Batches are short (about ten entries), so they are merged entry by
-    entry in plain Python."""
+    source order: ``entries[i]`` is an :data:`Entry` and ``hops[i]`` the sender's distance
+    from its source. Batches are short (about ten entries), so they are merged entry by
+    entry in plain Python.
 
-    sources: tuple[int, ...]
-    roles: tuple[int, ...]
-    seqs: tuple[int, ...]
+    ``answer`` marks an anti-entropy answer, sent to the one robot whose digest asked for
+    it; a relay batch is part of a flush that reached all the sender's neighbours."""
+
+    entries: tuple[Entry, ...]
     hops: tuple[int, ...]
-    values: tuple[float, ...]
+    answer: bool = False
 
     def __len__(self) -> int:
-        return len(self.sources)
+        return len(self.entries)
+
+    @property
+    def sources(self) -> tuple[int, ...]:
+        """The sources of the entries."""
+        return tuple(e[0] for e in self.entries)
 
 
 @dataclass(frozen=True, slots=True)
 class SeqDigest:
     """The sequence number the sender holds for every source (-1 = none), as the immutable
-    bytes of an int64 array."""
+    bytes of an int64 array, and the sender's neighbours (whom its relays reach)."""
 
     data: bytes
+    neighbours: tuple[int, ...] = ()
 
     def seqs(self) -> np.ndarray:
         """The sequence numbers as an array."""
@@ -157,9 +195,15 @@ class RolesRobot(Protocol):
 
     Notes
     -----
-    The view is kept twice: as Python lists, which the per-entry merges read and write
-    (a batch holds a few entries, where numpy's per-call cost dominates), and as the numpy
-    arrays ``role`` and ``seq`` that digests, anti-entropy and observers use whole.
+    The view is a list of :data:`Entry` tuples, one per source, which the per-entry merges
+    read and replace (a batch holds a few entries, where numpy's per-call cost dominates).
+    ``seq`` mirrors their sequence numbers as the numpy array that digests and anti-entropy
+    compare whole; ``role`` is built from the view when asked for.
+
+    Relay queues are per neighbour. An entry accepted from ``j`` is queued only for the
+    neighbours that do not hear ``j``; a copy of an entry we already hold, relayed by ``j``,
+    removes it from the queues of the neighbours that hear ``j`` (they have it, or have it
+    on its way, from ``j``'s flush).
     """
 
     def __init__(self, params: RolesParams, preferences: Any = None) -> None:
@@ -175,6 +219,12 @@ class RolesRobot(Protocol):
         self._ticks = 0
         self._next_wave = 0.0
         self._heard_final: set[int] = set()
+        self._view: list[Entry] = []
+        self._role_array: np.ndarray | None = None  # ``role``, until the view changes
+        self._their_nbs: dict[int, tuple[int, ...]] = {}  # from digests
+        # per sender: (our neighbours that do not hear it, those that do), for its relay
+        # batches and for its anti-entropy answers
+        self._splits: tuple[dict[int, _Split], dict[int, _Split]] = ({}, {})
         self.silence = SilenceWatch(0.0 if params.reference else params.silence)
         self.links = ReliableLinks(params.rto)
         self.wave = EchoWave(self.links, self._vote, self._decide)
@@ -188,35 +238,47 @@ class RolesRobot(Protocol):
         self.wave.neighbours = self.neighbours
         if self.pref is None:
             self.pref = ctx.rng.random(n)
-        self.role = np.full(n, -1, dtype=np.int64)
+        self._view = [(s, -1, -1, 0.0) for s in range(n)]
         self.seq = np.full(n, -1, dtype=np.int64)
-        self._role = [-1] * n
-        self._value = [0.0] * n
-        self._seq = [-1] * n
         self._count = [0] * n  # claimants of every role in the view
         self._ones = 0  # roles with exactly one claimant (n: the view is a permutation)
         self._dist = [n + 1] * n  # our hops from every source, learned from copies
         self._dist[me] = 0
         self._nb_dist = {k: [n + 1] * n for k in self.neighbours}
+        self._no_dist = [-1] * n  # the hop counts of a non-neighbour: never lowered, unused
         self._pending = {k: set() for k in self.neighbours}  # relay queue per neighbour
+        self._held_since = [0.0] * n  # when the view's entry of every source was accepted
         r0 = int(np.argmax(self.pref))
-        self._set_entry(me, r0, float(self.pref[r0]), 0)
+        self._set_entry((me, 0, r0, float(self.pref[r0])), ctx.now)
         ctx.set_state(f"r{r0}")
         self._announce(ctx)
         if self.params.reference:
             ctx.pause_ticks()  # the reference has no periodic behaviour at all
+        else:
+            self._gossip(ctx)  # tells the neighbours whom our relays reach, from the start
 
-    def _set_entry(self, s: int, role: int, value: float, seq: int) -> None:
+    @property
+    def role(self) -> np.ndarray:
+        """The role of every robot in the view (-1 unknown), as an array."""
+        if self._role_array is None:
+            self._role_array = np.array([e[2] for e in self._view], dtype=np.int64)
+        return self._role_array
+
+    def _set_entry(self, entry: Entry, now: float) -> None:
+        """Put ``entry`` in the view (the slow path of :meth:`_merge`, which inlines it)."""
+        s, q, r = entry[0], entry[1], entry[2]
         count = self._count
-        old = self._role[s]
+        old = self._view[s][2]
         if old >= 0:
             c = count[old]
             count[old] = c - 1
             self._ones += (c == 2) - (c == 1)
-        self._role[s], self._value[s], self._seq[s] = role, value, seq
-        self.role[s], self.seq[s] = role, seq
-        c = count[role]
-        count[role] = c + 1
+        self._view[s] = entry
+        self.seq[s] = q
+        self._held_since[s] = now
+        self._role_array = None
+        c = count[r]
+        count[r] = c + 1
         self._ones += (c == 0) - (c == 1)
 
     def _announce(self, ctx: RobotContext) -> None:
@@ -233,24 +295,21 @@ class RolesRobot(Protocol):
             ctx.set_timer("flush", self.params.batch)
 
     def _claim(self, s: int) -> Claim:
-        return Claim(s, self._role[s], self._value[s], self._seq[s], self._dist[s])
+        _, q, r, v = self._view[s]
+        return Claim(s, r, v, q, self._dist[s])
 
-    def _batch(self, srcs: list[int]) -> ClaimBatch:
+    def _batch(self, srcs: list[int], answer: bool = False) -> ClaimBatch:
         if len(srcs) == 1:
             s = srcs[0]
-            return ClaimBatch(
-                (s,), (self._role[s],), (self._seq[s],), (self._dist[s],), (self._value[s],)
-            )
+            return ClaimBatch((self._view[s],), (self._dist[s],), answer)
         pick = itemgetter(*srcs)  # one C call per column
-        return ClaimBatch(
-            tuple(srcs), pick(self._role), pick(self._seq), pick(self._dist), pick(self._value)
-        )
+        return ClaimBatch(pick(self._view), pick(self._dist), answer)
 
     def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
         if name != "flush":
             return
         gradient = self.params.relay == "gradient"
-        me, dist = self.me, self._dist
+        dist = self._dist
         for k in self.neighbours:
             queue = self._pending[k]
             if not queue:
@@ -258,26 +317,29 @@ class RolesRobot(Protocol):
             srcs = sorted(queue)
             queue.clear()
             if gradient:
-                # what we learned while waiting may show k is no farther from a source than us
+                # what we learned while waiting may show k is no farther from a source than
+                # us (never for our own claim: k's hops from us are at least 1)
                 nd = self._nb_dist[k]
-                srcs = [s for s in srcs if s == me or nd[s] > dist[s]]
+                srcs = [s for s in srcs if nd[s] > dist[s]]
             if srcs:
                 ctx.send(k, self._batch(srcs))
 
     def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
-        if self.silence.heard(sender, ctx.now):
+        now = ctx.now
+        if self.silence.heard(sender, now):
             self._set_neighbours(tuple(sorted((*self.neighbours, sender))))
             if self.wave.active:
                 self.wave.ok = False  # it may have missed this wave: vote it down
             ctx.record("readmitted", neighbour=sender)
         if isinstance(msg, ClaimBatch):
-            if self._merge(ctx, sender, msg) or self.params.reference:
-                self._after_merge(ctx)  # the view is unchanged otherwise: nothing to check
+            accepted = self._merge(ctx, now, sender, msg)
+            if accepted or self.params.reference:
+                self._after_merge(ctx, accepted)  # the view is unchanged otherwise
         elif isinstance(msg, SeqDigest):
             self._on_digest(ctx, sender, msg)
         elif isinstance(msg, Claim):
-            self._on_claim(ctx, sender, msg.source, msg.role, msg.value, msg.seq, msg.hops)
-            self._after_merge(ctx)
+            new = self._on_claim(ctx, sender, msg.source, msg.role, msg.value, msg.seq, msg.hops)
+            self._after_merge(ctx, [msg.source] if new else [])
         elif isinstance(msg, Final):
             self._heard_final.add(sender)
             if not self.final:
@@ -289,19 +351,22 @@ class RolesRobot(Protocol):
 
     def _on_claim(
         self, ctx: RobotContext, sender: int, s: int, r: int, v: float, q: int, hops: int
-    ) -> None:
+    ) -> bool:
+        """Merge one claim and relay it at once if it is new; True if it was."""
         nd = self._nb_dist.get(sender)
         if nd is not None and hops < nd[s]:
             nd[s] = hops
         if hops + 1 < self._dist[s]:
             self._dist[s] = hops + 1
-        if s == self.me or q <= self._seq[s]:
-            return  # our own claim coming back, a duplicate or a stale copy
-        self._set_entry(s, r, v, q)
+        if s == self.me or q <= self._view[s][1]:
+            return False  # our own claim coming back, a duplicate or a stale copy
+        self._set_entry((s, q, r, v), ctx.now)
         self._changed_at = ctx.now
         self._relay(ctx, sender, s)
-        if self.params.reference and r == self._role[self.me] and v >= self._value[self.me]:
+        _, _, own, mine = self._view[self.me]
+        if self.params.reference and r == own and v >= mine:
             self._yield(ctx)  # the reference tests only the incoming claim, with >=
+        return True
 
     def _relay(self, ctx: RobotContext, sender: int, s: int) -> None:
         """Relay one accepted claim at once (the reference's per-claim relay)."""
@@ -313,83 +378,118 @@ class RolesRobot(Protocol):
                 continue  # k is not farther from the source than we are
             ctx.send(k, msg)
 
-    def _merge(self, ctx: RobotContext, sender: int, msg: ClaimBatch) -> bool:
-        """Accept the newer entries of a batch and queue their relay; True if any was new.
+    def _merge(self, ctx: RobotContext, now: float, sender: int, msg: ClaimBatch) -> list[int]:
+        """Accept the newer entries of a batch and queue their relay; return their sources.
 
         :meth:`_set_entry` is inlined: this loop runs for every entry of every copy.
         """
-        nd = self._nb_dist.get(sender)
-        me, dist, seqs, roles, values = self.me, self._dist, self._seq, self._role, self._value
-        role_a, seq_a, count, ones = self.role, self.seq, self._count, self._ones
-        accepted = []
-        if nd is not None:
-            for s, h in zip(msg.sources, msg.hops, strict=True):
-                if h < nd[s]:
-                    nd[s] = h
-        cols = (msg.sources, msg.roles, msg.seqs, msg.hops, msg.values)
-        for s, r, q, h, v in zip(*cols, strict=True):
+        nd = self._nb_dist.get(sender, self._no_dist)
+        me, dist, view, seq_a = self.me, self._dist, self._view, self.seq
+        count, ones, held = self._count, self._ones, self._held_since
+        accepted: list[int] = []
+        known: list[int] = []  # entries we hold already, in the same version
+        for entry, h in zip(msg.entries, msg.hops, strict=True):
+            s, q, r, _ = entry
+            if h < nd[s]:
+                nd[s] = h
             if h + 1 < dist[s]:
                 dist[s] = h + 1
-            if q > seqs[s] and s != me:
-                old = roles[s]
-                if old >= 0:
-                    c = count[old]
-                    count[old] = c - 1
+            old = view[s]
+            own = old[1]
+            if q == own:
+                known.append(s)
+            elif q > own and s != me:
+                r_old = old[2]
+                if r_old >= 0:
+                    c = count[r_old]
+                    count[r_old] = c - 1
                     ones += (c == 2) - (c == 1)
-                roles[s], values[s], seqs[s] = r, v, q
-                role_a[s], seq_a[s] = r, q
+                view[s] = entry
+                seq_a[s] = q
+                held[s] = now
                 c = count[r]
                 count[r] = c + 1
                 ones += (c == 0) - (c == 1)
                 accepted.append(s)
         self._ones = ones
-        if not accepted:
-            return False
-        self._changed_at = ctx.now
-        gradient = self.params.relay == "gradient"
-        for k in self.neighbours:
-            if k == sender:
-                continue
-            queue = self._pending[k]
-            if gradient:
-                nk = self._nb_dist[k]
-                for s in accepted:
-                    if nk[s] > dist[s]:
-                        queue.add(s)
-            else:
-                queue.update(accepted)
-        self._arm_flush(ctx)
-        return True
+        targets, hearers = self._split(sender, msg.answer)
+        if known:
+            pending = self._pending
+            for k in hearers:
+                pending[k].difference_update(known)
+        if accepted:
+            self._changed_at = now
+            self._role_array = None
+            self._queue(ctx, targets, accepted)
+        return accepted
 
-    def _after_merge(self, ctx: RobotContext) -> None:
+    def _queue(self, ctx: RobotContext, targets: tuple[int, ...], accepted: list[int]) -> None:
+        """Queue newly accepted entries for relay to ``targets``.
+
+        The gradient test is left to the flush: it knows at least as much by then.
+        """
+        if not targets:
+            return
+        pending = self._pending
+        for k in targets:
+            pending[k].update(accepted)
+        self._arm_flush(ctx)
+
+    def _split(self, sender: int, answer: bool) -> _Split:
+        """Our neighbours that do not hear ``sender``'s copy, and those that do.
+
+        A relay batch reached all of ``sender``'s neighbours (its digests tell us who they
+        are); an anti-entropy answer reached us only. The plain flood relays to every
+        neighbour but the sender and drops nothing.
+        """
+        cache = self._splits[answer]
+        split = cache.get(sender)
+        if split is None:
+            if self.params.relay != "gradient":
+                heard: tuple[int, ...] = ()
+            elif answer:
+                heard = (sender,)
+            else:
+                heard = (sender, *self._their_nbs.get(sender, ()))
+            targets = tuple(k for k in self.neighbours if k != sender and k not in heard)
+            hearers = tuple(k for k in self.neighbours if k in heard)
+            split = cache[sender] = (targets, hearers)
+        return split
+
+    def _after_merge(self, ctx: RobotContext, accepted: list[int]) -> None:
         if not self.params.reference:
-            self._check(ctx)
+            self._check(ctx, accepted)
         elif not self.done and self.complete:
             self.done = True
             self.final_time = ctx.now
-            ctx.record("done", role=int(self._role[self.me]))
+            ctx.record("done", role=self._view[self.me][2])
 
-    def _check(self, ctx: RobotContext) -> None:
-        """State-based conflict test: yield if a better claim holds our role in the view."""
-        me = self.me
-        own = self._role[me]
+    def _check(self, ctx: RobotContext, accepted: list[int]) -> None:
+        """State-based conflict test: yield if a better claim holds our role in the view.
+
+        Only the entries just ``accepted`` need a look: after every test no claim in the
+        view beats ours (or we would have yielded), and a yield moves us to a role that
+        nobody claims in our view, so a better claim on our role can only be a new entry.
+        """
+        me, view = self.me, self._view
+        _, _, own, mine = view[me]
         if self._count[own] < 2:
             return
-        mine, value = self._value[me], self._value
-        for s in np.flatnonzero(self.role == own).tolist():
-            if s != me and rules.claim_beats(value[s], s, mine, me):
+        for s in accepted:
+            _, _, r, v = view[s]
+            if r == own and rules.claim_beats(v, s, mine, me):
                 self._yield(ctx)
                 return
 
     def _yield(self, ctx: RobotContext) -> None:
         me = self.me
-        own = self._role[me]
+        _, q, own, _ = self._view[me]
         taken = np.array(self._count) > 0
         taken[own] = True  # our own role is not free to move to
         new = rules.best_free_role(self.pref, taken)
         if new < 0:
             return  # cannot happen with N roles for N robots; keep the claim
-        self._set_entry(me, new, float(self.pref[new]), self._seq[me] + 1)
+        self._set_entry((me, q + 1, new, float(self.pref[new])), ctx.now)
         self.yields += 1
         self._changed_at = ctx.now
         ctx.set_state(f"r{new}")
@@ -405,8 +505,11 @@ class RolesRobot(Protocol):
             self._drop(ctx, j)
         self._ticks += 1
         if self.params.gossip and self._ticks % self.params.gossip == 0:
-            ctx.broadcast(SeqDigest(self.seq.tobytes()))
+            self._gossip(ctx)
         self._maybe_start_wave(ctx)
+
+    def _gossip(self, ctx: RobotContext) -> None:
+        ctx.broadcast(SeqDigest(self.seq.tobytes(), self.neighbours))
 
     def _drop(self, ctx: RobotContext, j: int) -> None:
         """Presume neighbour j crashed: stop relaying to it and waiting for it."""
@@ -419,14 +522,24 @@ class RolesRobot(Protocol):
     def _set_neighbours(self, nbs: tuple[int, ...]) -> None:
         self.neighbours = nbs
         self.wave.neighbours = nbs
+        self._clear_splits()
+
+    def _clear_splits(self) -> None:
+        for cache in self._splits:
+            cache.clear()
 
     def _on_digest(self, ctx: RobotContext, sender: int, msg: SeqDigest) -> None:
         if self.params.reference:
             return
-        theirs = msg.seqs()
-        newer = np.flatnonzero(self.seq > theirs)
-        if len(newer):
-            ctx.send(sender, self._batch(newer.tolist()))
+        if self._their_nbs.get(sender) != msg.neighbours:
+            self._their_nbs[sender] = msg.neighbours
+            self._clear_splits()
+        newer = np.flatnonzero(self.seq > msg.seqs()).tolist()
+        if newer:
+            held, settled = self._held_since, ctx.now - self.params.settle
+            newer = [s for s in newer if held[s] <= settled]
+        if newer:
+            ctx.send(sender, self._batch(newer, answer=True))
 
     # -- finality -----------------------------------------------------------------------
     @property
@@ -442,7 +555,8 @@ class RolesRobot(Protocol):
         p = self.params
         if self.me != p.root or p.reference or self.wave.active or ctx.now < self._next_wave:
             return
-        if self.complete and ctx.now - self._changed_at >= p.quiet:
+        quiet = max(p.quiet, p.quiet_hop * max(self._dist))
+        if self.complete and ctx.now - self._changed_at >= quiet:
             self.wave.start(ctx, self.wave.k + 1, self.digest())
 
     def _vote(self, ctx: RobotContext, k: int, digest: Any) -> bool:
@@ -456,10 +570,11 @@ class RolesRobot(Protocol):
             self._next_wave = ctx.now + self.params.wave_backoff
 
     def _finish(self, ctx: RobotContext) -> None:
+        own = self._view[self.me][2]
         self.final = True
         self.final_time = ctx.now
-        ctx.record("final", role=self._role[self.me])
-        ctx.set_state(f"final{self._role[self.me]}")
+        ctx.record("final", role=own)
+        ctx.set_state(f"final{own}")
         ctx.broadcast(Final(self.wave.k))
 
     def _spread_final(self, ctx: RobotContext) -> None:
