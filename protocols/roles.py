@@ -18,9 +18,10 @@ Default design (robust):
   copy from ``j`` of a claim we hold already strikes it from their relay queues.
 * **State-based CHECK** after every merge, not only on the incoming claim (the entries
   that just changed are the only ones that can beat us: see :meth:`RolesRobot._check`).
-* **Anti-entropy**: every ``gossip`` ticks a robot broadcasts the sequence numbers it holds;
-  a neighbour that has held newer entries for ``settle`` seconds sends them back (younger
-  ones are most likely still on their way by relay). Lost claims are repaired.
+* **Anti-entropy**: every ``gossip`` control periods a robot broadcasts the sequence
+  numbers it holds; a neighbour that has held newer entries for ``settle`` seconds sends
+  them back (younger ones are most likely still on their way by relay). Lost claims are
+  repaired.
 * **Finality**: robot 0, once its view is a full permutation that has not changed for a
   while (longer the farther the farthest robot is), starts an echo wave carrying a digest
   of its view (roles and sequence numbers). A robot votes yes iff its own view is a
@@ -29,6 +30,9 @@ Default design (robust):
   act on their roles.
 
 A claim is made once, as an immutable :data:`Entry`: views and relayed copies share it.
+The periodic work runs on timers rather than on the control tick: a robot gossips every
+few periods, and only the root, a robot with unacknowledged wave frames, or one spreading
+finality needs anything done every period.
 
 ``RolesParams(reference=True)`` is the reference-faithful relay: gradient relay, no
 retransmission, ``>=`` test on the incoming claim only, and a sticky local ``done`` flag.
@@ -67,7 +71,7 @@ class RolesParams:
     relay : {"gradient", "flood"}
         Relay along learned gradients, or to every neighbour but the sender.
     gossip : int
-        Anti-entropy period in ticks (0 = none).
+        Anti-entropy period in control periods (0 = no digests).
     batch : float
         Claims to relay are collected for this long and sent as one batch per neighbour
         (0 = one message per claim, as the reference).
@@ -85,7 +89,7 @@ class RolesParams:
     root : int
         The robot that starts finality waves.
     silence : float
-        A neighbour silent this long (seconds; digests come every ``gossip`` ticks) is
+        A neighbour silent this long (seconds; digests come every ``gossip`` periods) is
         presumed crashed (:class:`protocols.silence.SilenceWatch`): no more relays to it,
         and a finality wave waiting for it fails and is retried without it. 0 = never.
     settle : float
@@ -116,6 +120,11 @@ class RolesParams:
 #: holds ``role`` with preference ``value`` (its ``seq``-th claim). The claimant makes the
 #: tuple once; views and relayed copies share it by reference, as it never changes.
 Entry = tuple[int, int, int, float]
+
+#: The view's entry of a source not heard of yet (only its sequence number and role count).
+_UNKNOWN: Entry = (-1, -1, -1, 0.0)
+
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -216,9 +225,10 @@ class RolesRobot(Protocol):
         self.final_time = math.nan
         self.done = False  # the reference's sticky local flag
         self._changed_at = 0.0
-        self._ticks = 0
         self._next_wave = 0.0
         self._heard_final: set[int] = set()
+        self._period = 0.0  # the control period, and the digests' (set at start)
+        self._gossip_every = 0.0
         self._view: list[Entry] = []
         self._role_array: np.ndarray | None = None  # ``role``, until the view changes
         self._their_nbs: dict[int, tuple[int, ...]] = {}  # from digests
@@ -238,7 +248,7 @@ class RolesRobot(Protocol):
         self.wave.neighbours = self.neighbours
         if self.pref is None:
             self.pref = ctx.rng.random(n)
-        self._view = [(s, -1, -1, 0.0) for s in range(n)]
+        self._view = [_UNKNOWN] * n
         self.seq = np.full(n, -1, dtype=np.int64)
         self._count = [0] * n  # claimants of every role in the view
         self._ones = 0  # roles with exactly one claimant (n: the view is a permutation)
@@ -252,10 +262,17 @@ class RolesRobot(Protocol):
         self._set_entry((me, 0, r0, float(self.pref[r0])), ctx.now)
         ctx.set_state(f"r{r0}")
         self._announce(ctx)
-        if self.params.reference:
-            ctx.pause_ticks()  # the reference has no periodic behaviour at all
-        else:
+        # The periodic work runs on timers, at the pace each part needs: a digest every
+        # ``gossip`` periods, the root's checks and the wave's retransmissions every period
+        # while they have something to do. The reference has no periodic behaviour at all.
+        ctx.pause_ticks()
+        if not self.params.reference:
             self._gossip(ctx)  # tells the neighbours whom our relays reach, from the start
+            self._period = ctx.config.control_period
+            self._gossip_every = max(self.params.gossip, 1) * self._period
+            # a phase of its own for every robot (the golden ratio spreads ids evenly)
+            ctx.set_timer("gossip", self._gossip_every * (1.0 - me * _GOLDEN % 1.0))
+            self._arm_pulse(ctx)
 
     @property
     def role(self) -> np.ndarray:
@@ -306,21 +323,29 @@ class RolesRobot(Protocol):
         return ClaimBatch(pick(self._view), pick(self._dist), answer)
 
     def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
-        if name != "flush":
-            return
+        if name == "flush":
+            self._flush(ctx)
+        elif name == "gossip":
+            self._on_gossip(ctx)
+        elif name == "pulse":
+            self._on_pulse(ctx)
+
+    def _flush(self, ctx: RobotContext) -> None:
+        """Send every neighbour the batch collected for it."""
         gradient = self.params.relay == "gradient"
         dist = self._dist
         for k in self.neighbours:
             queue = self._pending[k]
             if not queue:
                 continue
-            srcs = sorted(queue)
-            queue.clear()
             if gradient:
                 # what we learned while waiting may show k is no farther from a source than
                 # us (never for our own claim: k's hops from us are at least 1)
                 nd = self._nb_dist[k]
-                srcs = [s for s in srcs if nd[s] > dist[s]]
+                srcs = sorted([s for s in queue if nd[s] > dist[s]])
+            else:
+                srcs = sorted(queue)
+            queue.clear()
             if srcs:
                 ctx.send(k, self._batch(srcs))
 
@@ -348,6 +373,7 @@ class RolesRobot(Protocol):
             payload = self.links.receive(ctx, sender, msg)
             if payload is not None:
                 self.wave.handle(ctx, sender, payload)
+                self._arm_pulse(ctx)
 
     def _on_claim(
         self, ctx: RobotContext, sender: int, s: int, r: int, v: float, q: int, hops: int
@@ -412,11 +438,14 @@ class RolesRobot(Protocol):
                 ones += (c == 0) - (c == 1)
                 accepted.append(s)
         self._ones = ones
-        targets, hearers = self._split(sender, msg.answer)
+        split = self._splits[msg.answer].get(sender)
+        targets, hearers = split if split is not None else self._split(sender, msg.answer)
         if known:
             pending = self._pending
             for k in hearers:
-                pending[k].difference_update(known)
+                queue = pending[k]
+                if queue:
+                    queue.difference_update(known)
         if accepted:
             self._changed_at = now
             self._role_array = None
@@ -440,20 +469,18 @@ class RolesRobot(Protocol):
 
         A relay batch reached all of ``sender``'s neighbours (its digests tell us who they
         are); an anti-entropy answer reached us only. The plain flood relays to every
-        neighbour but the sender and drops nothing.
+        neighbour but the sender and drops nothing. Cached in ``_splits`` (the merge looks
+        there first) until a neighbourhood changes.
         """
-        cache = self._splits[answer]
-        split = cache.get(sender)
-        if split is None:
-            if self.params.relay != "gradient":
-                heard: tuple[int, ...] = ()
-            elif answer:
-                heard = (sender,)
-            else:
-                heard = (sender, *self._their_nbs.get(sender, ()))
-            targets = tuple(k for k in self.neighbours if k != sender and k not in heard)
-            hearers = tuple(k for k in self.neighbours if k in heard)
-            split = cache[sender] = (targets, hearers)
+        if self.params.relay != "gradient":
+            heard: tuple[int, ...] = ()
+        elif answer:
+            heard = (sender,)
+        else:
+            heard = (sender, *self._their_nbs.get(sender, ()))
+        targets = tuple(k for k in self.neighbours if k != sender and k not in heard)
+        hearers = tuple(k for k in self.neighbours if k in heard)
+        split = self._splits[answer][sender] = (targets, hearers)
         return split
 
     def _after_merge(self, ctx: RobotContext, accepted: list[int]) -> None:
@@ -495,19 +522,45 @@ class RolesRobot(Protocol):
         ctx.set_state(f"r{new}")
         self._announce(ctx)
 
-    # -- anti-entropy -------------------------------------------------------------------
-    def on_tick(self, ctx: RobotContext) -> None:
-        self.links.retransmit(ctx)
+    # -- periodic work ------------------------------------------------------------------
+    def _on_gossip(self, ctx: RobotContext) -> None:
+        """Every ``gossip`` periods until final: look for silent neighbours, send a digest."""
         if self.final:
-            self._spread_final(ctx)
-            return
+            return  # nothing can change any more
         for j in self.silence.silent(self.neighbours, ctx.now):
             self._drop(ctx, j)
-        self._ticks += 1
-        if self.params.gossip and self._ticks % self.params.gossip == 0:
+        if self.params.gossip:
             self._gossip(ctx)
-        self._maybe_start_wave(ctx)
+        ctx.set_timer("gossip", self._gossip_every)
 
+    def _on_pulse(self, ctx: RobotContext) -> None:
+        """Every period while needed: retransmit, spread finality, or (root) start a wave."""
+        self.links.retransmit(ctx)
+        if self.final:
+            if not self._final_spread:
+                ctx.broadcast(Final(self.wave.k))
+        else:
+            self._maybe_start_wave(ctx)
+        self._arm_pulse(ctx)
+
+    @property
+    def _final_spread(self) -> bool:
+        """Whether every neighbour told us it is final (so it has heard it)."""
+        return all(j in self._heard_final for j in self.neighbours)
+
+    def _arm_pulse(self, ctx: RobotContext) -> None:
+        """Keep the per-period pulse going while there is something to do each period."""
+        if self.params.reference:
+            return
+        busy = not self.links.idle
+        if self.final:
+            busy = busy or not self._final_spread
+        else:
+            busy = busy or self.me == self.params.root
+        if busy and not ctx.has_timer("pulse"):
+            ctx.set_timer("pulse", self._period)
+
+    # -- anti-entropy -------------------------------------------------------------------
     def _gossip(self, ctx: RobotContext) -> None:
         ctx.broadcast(SeqDigest(self.seq.tobytes(), self.neighbours))
 
@@ -518,6 +571,7 @@ class RolesRobot(Protocol):
         self.wave.drop(ctx, j)
         self.links.forget(j)
         ctx.record("presumed_crashed", neighbour=j)
+        self._arm_pulse(ctx)
 
     def _set_neighbours(self, nbs: tuple[int, ...]) -> None:
         self.neighbours = nbs
@@ -576,10 +630,4 @@ class RolesRobot(Protocol):
         ctx.record("final", role=own)
         ctx.set_state(f"final{own}")
         ctx.broadcast(Final(self.wave.k))
-
-    def _spread_final(self, ctx: RobotContext) -> None:
-        if all(j in self._heard_final for j in self.neighbours):
-            if self.links.idle:
-                ctx.pause_ticks()
-            return
-        ctx.broadcast(Final(self.wave.k))
+        self._arm_pulse(ctx)

@@ -123,3 +123,32 @@ def test_a_crashed_neighbour_is_dropped_and_finality_is_reached(pl30, crash_at):
     assert {e.get("neighbour") for e in result.trace if e.kind == "presumed_crashed"} == {1}
     blocked, *_ = run_roles_sim(pl30, RolesParams(silence=0.0), seed=1, config=cfg, until=8.0)
     assert not blocked["finished"]  # without crash detection the wave waits for ever
+
+
+def test_the_conflict_test_on_new_entries_finds_what_a_full_scan_finds(pl30, monkeypatch):
+    # _check looks only at the entries a merge just accepted; a scan of the whole view must
+    # never find a better claim on our role that it misses, even with loss and duplicates
+    from protocols import rules
+    from protocols.roles import RolesRobot
+
+    misses = []
+    incremental = RolesRobot._check
+
+    def checked(self, ctx, accepted):
+        me = self.me
+        _, _, own, mine = self._view[me]
+        better = [
+            s
+            for s, (_, _, r, v) in enumerate(self._view)
+            if s != me and r == own and rules.claim_beats(v, s, mine, me)
+        ]
+        if better and not any(s in accepted for s in better):
+            misses.append((me, better))
+        incremental(self, ctx, accepted)
+
+    monkeypatch.setattr(RolesRobot, "_check", checked)
+    cfg = consensus_config(pl30, radio=RadioConfig(loss=0.15, duplication=0.1))
+    for seed in range(3):
+        summary, *_ = run_roles_sim(pl30, RolesParams(), seed=seed, config=cfg)
+        _ok(summary)
+    assert misses == []
