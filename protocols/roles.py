@@ -231,6 +231,7 @@ class RolesRobot(Protocol):
         self._gossip_every = 0.0
         self._view: list[Entry] = []
         self._role_array: np.ndarray | None = None  # ``role``, until the view changes
+        self._seq_bytes: bytes | None = None  # ``seq`` as in our digests, until it changes
         self._their_nbs: dict[int, tuple[int, ...]] = {}  # from digests
         # per sender: (our neighbours that do not hear it, those that do), for its relay
         # batches and for its anti-entropy answers
@@ -293,7 +294,7 @@ class RolesRobot(Protocol):
         self._view[s] = entry
         self.seq[s] = q
         self._held_since[s] = now
-        self._role_array = None
+        self._role_array = self._seq_bytes = None
         c = count[r]
         count[r] = c + 1
         self._ones += (c == 0) - (c == 1)
@@ -448,7 +449,7 @@ class RolesRobot(Protocol):
                     queue.difference_update(known)
         if accepted:
             self._changed_at = now
-            self._role_array = None
+            self._role_array = self._seq_bytes = None
             self._queue(ctx, targets, accepted)
         return accepted
 
@@ -562,7 +563,12 @@ class RolesRobot(Protocol):
 
     # -- anti-entropy -------------------------------------------------------------------
     def _gossip(self, ctx: RobotContext) -> None:
-        ctx.broadcast(SeqDigest(self.seq.tobytes(), self.neighbours))
+        ctx.broadcast(SeqDigest(self._digest_bytes(), self.neighbours))
+
+    def _digest_bytes(self) -> bytes:
+        if self._seq_bytes is None:
+            self._seq_bytes = self.seq.tobytes()
+        return self._seq_bytes
 
     def _drop(self, ctx: RobotContext, j: int) -> None:
         """Presume neighbour j crashed: stop relaying to it and waiting for it."""
@@ -588,6 +594,8 @@ class RolesRobot(Protocol):
         if self._their_nbs.get(sender) != msg.neighbours:
             self._their_nbs[sender] = msg.neighbours
             self._clear_splits()
+        if msg.data == self._digest_bytes():
+            return  # the same view (the common case once the assignment has settled)
         newer = np.flatnonzero(self.seq > msg.seqs()).tolist()
         if newer:
             held, settled = self._held_since, ctx.now - self.params.settle
