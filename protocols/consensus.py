@@ -11,14 +11,16 @@ what changes is *when* it is applied, so that stale information cannot do harm:
   its neighbours have seen its current argmax (*locally settled*, rule iii);
 * group sizes come from a leader tree built by messages (:mod:`protocols.groupsize`), with
   a deterministic tie-break so equal groups cannot stalemate;
-* termination (rule iv): robot 0, once settled and believing its group spans nearly all
-  N robots (``wave_quorum``), starts an echo wave (:mod:`protocols.echo_wave`). A robot
+* termination (rule iv): the leader of a group tree (robot 0 while it lives), once
+  settled and believing its group spans nearly all N robots (``wave_quorum``), starts an
+  echo wave (:mod:`protocols.echo_wave`), numbered ``(counter, root)``. A robot
   votes yes iff its argmax equals the wave's decision and then *freezes* until the
   outcome; one that does not hold it yet and is not settled defers its vote for up to
   ``patience`` (the probe goes on, the echo waits). If every robot voted yes, every robot
   held that decision when the root decided and will hold it for ever, so the root floods
-  COMMIT; otherwise it floods an abort (in the state messages) and retries. Hence no
-  robot commits while another robot's argmax differs.
+  COMMIT (if over half of N voted: a wave inside a partition cannot commit a minority);
+  otherwise it floods an abort (in the state messages) and retries. Hence no robot
+  commits while another robot's argmax differs.
 """
 
 from __future__ import annotations

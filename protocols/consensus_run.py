@@ -165,8 +165,6 @@ def run_consensus_sim(
     cfg = config if config is not None else consensus_config(placement)
     stub, force = stubborn or {}, forced or {}
     _check_robot_ids(cfg.robots, stubborn=stub, forced=force)
-    if initial is not None and force:
-        raise ValueError("forced: with initial given, force its rows (initial_preferences)")
 
     def factory(i: int) -> ConsensusRobot:
         row = None if initial is None else initial[i]
