@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -123,12 +123,13 @@ class ConsensusParams:
             raise ValueError(f"host_weight: must be 'group' or 'one', got {self.host_weight!r}")
 
 
-@dataclass(frozen=True, slots=True)
-class State:
+class State(NamedTuple):
     """A robot's state message: distribution, echoes, group report, known aborted wave.
 
     Every field is a snapshot the sender never changes afterwards (``p`` is read-only and
-    ``echo`` a fresh dict per message), so all copies of a broadcast can share it.
+    ``echo`` a fresh dict per message), so all copies of a broadcast can share it. (A named
+    tuple, not a frozen dataclass: one is built per broadcast, and a frozen dataclass's
+    constructor costs four times as much.)
     """
 
     seq: int
@@ -257,7 +258,7 @@ class ConsensusRobot(Protocol):
             self._drop(ctx, j)
         self._refresh_tree()
         self._update(ctx)
-        if self.wave.awaiting_vote:
+        if not self.wave.voted and self.wave.awaiting_vote:
             self._reconsider_vote(ctx)
         self._maybe_start_wave(ctx)
         self._ticks_quiet += 1
@@ -280,26 +281,32 @@ class ConsensusRobot(Protocol):
                 self.wave.handle(ctx, sender, payload)
 
     def _on_state(self, ctx: RobotContext, j: int, msg: State) -> None:
+        # the hottest path of a run (every copy of every state message): attribute
+        # look-ups are hoisted into locals, the common "nothing to do" cases exit early
         if self.committed >= 0:
             return
-        last = self._nb_msg.get(j)
+        nb_msg = self._nb_msg
+        last = nb_msg.get(j)
         old_v = -1
         if last is not None:
             if msg.seq <= last.seq:
                 return  # an old or duplicated copy: nothing new in it
             old_v = last.version
-        self._nb_msg[j] = msg  # its p is stacked when used: most are superseded first
-        if msg.fixed and j not in self._fixed:
-            self._fixed.add(j)
+        nb_msg[j] = msg  # its p is stacked when used: most are superseded first
+        fixed = self._fixed
+        if msg.fixed and j not in fixed:
+            fixed.add(j)
         if msg.version > old_v:
             if old_v <= self._used.get(j, -1):
                 # j is newly ahead of what our last update used
-                if j in self._fixed:
+                if j in fixed:
                     self._news_fixed += 1
                 else:
                     self._news += 1
             self._nb_rx[j] = ctx.now
-        rep, old = msg.group, self._nb_group.get(j)
+        rep = msg.group
+        old = self._nb_group.get(j)
+        prm = self.params
         # a sender whose report did not change sends the very same object: skip the compare
         if rep is not old:
             # merged into the tree's epochs just before its next update: the merge is a
@@ -307,33 +314,35 @@ class ConsensusRobot(Protocol):
             self._nb_group[j] = rep
             self._to_learn.append((j, rep))
             self._tree_dirty = True
-        # a full round: news from every neighbour whose distribution can still change
-        need = len(self.neighbours) - len(self._fixed)
-        fresh_round = self.params.eager_update and need > 0 and self._news >= need
         if msg.aborted > self._aborted:
             self._aborted = msg.aborted
             self._dirty = True
             if self._frozen_wave <= self._aborted:
                 self._frozen_wave = NO_WAVE
-        if rep is not old and self.params.eager_groups and self._refresh_tree():
-            self._broadcast(ctx)  # sizes travel at message speed, not tick speed
-        elif (
-            rep is not old
-            and self.params.push_majority
-            and (rep.parent == self.me or (old is not None and old.parent == self.me))
-            and self._subtree_count_urgent()
-        ):
-            # a child's count changed (or a child came or went): the end-game
-            # convergecast runs at message speed
-            self._broadcast(ctx)
-        if fresh_round:
-            version = self.version
-            self._update(ctx)  # a full round of news: no reason to wait for the tick
-            if self.version != version:
+        if rep is not old:
+            if prm.eager_groups:
+                if self._refresh_tree():
+                    self._broadcast(ctx)  # sizes travel at message speed, not tick speed
+            elif (
+                prm.push_majority
+                and (rep.parent == self.me or (old is not None and old.parent == self.me))
+                and self._subtree_count_urgent()
+            ):
+                # a child's count changed (or a child came or went): the end-game
+                # convergecast runs at message speed
                 self._broadcast(ctx)
+        # a full round: news from every neighbour whose distribution can still change
+        if prm.eager_update:
+            need = len(self.neighbours) - len(fixed)
+            if need > 0 and self._news >= need:
+                version = self.version
+                self._update(ctx)  # a full round of news: no reason to wait for the tick
+                if self.version != version:
+                    self._broadcast(ctx)
         if self._may_lead_waves():
             self._maybe_start_wave(ctx)  # the news may be what the wave waited for
-        if self.wave.awaiting_vote:
+        wave = self.wave
+        if not wave.voted and wave.awaiting_vote:
             self._reconsider_vote(ctx)
 
     def _subtree_count_urgent(self) -> bool:
@@ -438,14 +447,17 @@ class ConsensusRobot(Protocol):
         assert self.tree is not None
         stack = np.array([self.p, *self._rows(nbs)], dtype=float)
         agree = self._all_agree(nbs)
-        nb_rx, used_sharp, limit, fixed = self._nb_rx, self._used_sharp, prm.fresh, self._fixed
-        # rule (ii); a fixed neighbour's entry is its value for good, so never stale
-        fresh = all(
-            j in fixed or (nb_msg[j].version > used_sharp.get(j, -1) and now - nb_rx[j] <= limit)
-            for j in nbs
-        )
         weights = None
-        if not agree:
+        fresh = False
+        if agree:  # (only the agreeing branch sharpens)
+            nb_rx, used_sharp, limit, fixed = self._nb_rx, self._used_sharp, prm.fresh, self._fixed
+            # rule (ii); a fixed neighbour's entry is its value for good, so never stale
+            fresh = all(
+                j in fixed
+                or (nb_msg[j].version > used_sharp.get(j, -1) and now - nb_rx[j] <= limit)
+                for j in nbs
+            )
+        else:
             own = self._weight(self.tree.report) if prm.host_weight == "group" else 1.0
             weights = [own, *self._weights(nbs)]
         new, sharpened = rules.consensus_update_stacked(
@@ -484,8 +496,13 @@ class ConsensusRobot(Protocol):
         return all(groups[j].decision == dec for j in nbs)
 
     def _weights(self, nbs: tuple[int, ...]) -> list[float]:
-        """Neighbour weights of the disagreeing branch."""
-        return [self._weight(self._nb_group[j]) for j in nbs]
+        """Neighbour weights of the disagreeing branch (:meth:`_weight` of each report)."""
+        groups = self._nb_group
+        if not self.params.tie_break:
+            return [float(groups[j].size) for j in nbs]
+        d = self.params.decisions
+        # rules.tie_break_weight inlined, the same expression (so the same bits)
+        return [float(r.size) + 0.5 * (d - r.decision) / d for r in map(groups.__getitem__, nbs)]
 
     def _may_lead_waves(self) -> bool:
         """Whether this robot may start termination waves: the leader of its group tree

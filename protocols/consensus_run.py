@@ -15,7 +15,6 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
-from protocols import rules
 from protocols.consensus import ConsensusParams, ConsensusRobot
 from protocols.lockstep import group_sizes
 from swarm_des.config import RadioConfig, SwarmConfig
@@ -121,7 +120,7 @@ class ConsensusMetrics:
         _, count = group_sizes(edges, np.array([r.decision for r in sim.protocols]))
         self.times.append(sim.now)
         self.groups.append(count)
-        self.entropy_sum.append(float(sum(rules.entropy(r.p) for r in robots if r.p is not None)))
+        self.entropy_sum.append(_entropy_sum([r.p for r in robots if r.p is not None]))
         self.agreeing.append(float(np.bincount(dec).max() / len(dec)))
         for part in watch.parts(sim):
             members = [sim.protocols[i] for i in part]
@@ -130,6 +129,16 @@ class ConsensusMetrics:
                 len(committed) > 1 or any(r.decision not in committed for r in members)
             ):
                 self.early_commit = True  # a robot committed while some argmax differs
+
+
+def _entropy_sum(rows: list[np.ndarray]) -> float:
+    """Sum of the rows' entropies in bits (:func:`protocols.rules.entropy` of each, in one
+    array operation: the observer samples every period and per-row calls added up)."""
+    if not rows:
+        return 0.0
+    m = np.array(rows, dtype=float)
+    safe = np.where(m > 0, m, 1.0)  # zero entries add nothing (log2(1) = 0)
+    return float(-(m * np.log2(safe)).sum())
 
 
 def run_consensus_sim(

@@ -17,16 +17,18 @@ while groups change; they are always in ``[1, N]``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 __all__ = ["GroupReport", "GroupTree"]
 
 _NEWS_KEPT = 6  # retirement notices carried at most (bounded message size)
 
 
-@dataclass(frozen=True, slots=True)
-class GroupReport:
-    """What a robot tells its neighbours about its group (part of its state message)."""
+class GroupReport(NamedTuple):
+    """What a robot tells its neighbours about its group (part of its state message).
+
+    A named tuple (immutable, compared field by field) rather than a frozen dataclass: one
+    is built on nearly every update, and it is four times cheaper to build."""
 
     decision: int
     epoch: int
@@ -107,34 +109,55 @@ class GroupTree:
         reports : dict
             Latest report of each neighbour that has reported.
         """
-        me = self.me
-        self._know(me, epoch)
+        me, n, known = self.me, self.n, self.known_epoch
+        if epoch > known.get(me, -1):
+            known[me] = epoch
         best = (me, epoch, 0, -1)  # (leader, leader_epoch, hops, parent)
-        n = self.n
+        # (the candidates' keys end with the neighbour's id, so no two tie and the order
+        # of the scan does not change the result; sorted, the order of the retirement
+        # notices that _stale files does not depend on arrival order either)
         same = [(j, r) for j, r in sorted(reports.items()) if r.decision == decision]
         # senior: the leader is the member that changed its decision least often (then the
         # smallest id), so robots flickering at a group's border never lead it
-        key = (epoch if self.senior else 0, me, 0, -1)
+        senior = self.senior
+        key = (epoch if senior else 0, me, 0, -1)
         for j, r in same:
-            if r.hops + 1 >= n or r.leader == me or self._stale(r.leader, r.leader_epoch):
+            leader, lepoch = r.leader, r.leader_epoch
+            if r.hops + 1 >= n or leader == me:
                 continue
-            cand = (r.leader_epoch if self.senior else 0, r.leader, r.hops + 1, j)
+            if lepoch < known.get(leader, -1) and self._stale(leader, lepoch):
+                continue
+            cand = (lepoch if senior else 0, leader, r.hops + 1, j)
             if cand < key:
                 key = cand
-                best = (r.leader, r.leader_epoch, r.hops + 1, j)
+                best = (leader, lepoch, r.hops + 1, j)
         leader, lepoch, hops, parent = best
         sub = 1
         for _, r in same:
             if r.parent == me and r.leader == leader and r.leader_epoch == lepoch:
                 sub += r.sub
-        sub = min(sub, self.n)
+        if sub > n:
+            sub = n
         if parent < 0:
             size = sub
         else:
-            size = max(sub, min(reports[parent].size, self.n))
-        news = tuple(self.news)
-        new = GroupReport(decision, epoch, leader, lepoch, hops, parent, sub, size, news)
-        if new != self.report:
+            size = max(sub, min(reports[parent].size, n))
+        cur = self.report
+        news = self.news
+        if (
+            cur.size == size
+            and cur.sub == sub
+            and cur.parent == parent
+            and cur.hops == hops
+            and cur.leader == leader
+            and cur.leader_epoch == lepoch
+            and cur.epoch == epoch
+            and cur.decision == decision
+            and cur.news == tuple(news)
+        ):
             # keep the old object when nothing changed: receivers skip the compare by identity
-            self.report = new
+            return cur
+        self.report = GroupReport(
+            decision, epoch, leader, lepoch, hops, parent, sub, size, tuple(news)
+        )
         return self.report
