@@ -65,7 +65,11 @@ class ConsensusParams:
     rto : float
         Retransmission time-out of the wave's reliable links.
     wave_backoff : float
-        Wait this long after a failed wave before the next one.
+        Wait this long after a failed wave before the next one; the wait doubles with each
+        failure in a row (up to ``wave_fallback``). A wave freezes the robots that vote
+        yes, and a frozen majority no longer pulls a pocket of another opinion over: waves
+        that follow each other too closely can keep the pocket alive for hundreds of
+        periods. (The doubling only counts a leader's own failed waves, which it saw.)
     wave_fallback : float
         Start a wave after this long settled even if the size estimate is below N.
     root : int
@@ -224,6 +228,7 @@ class ConsensusRobot(Protocol):
         self._commit_wave = NO_WAVE
         self._frozen_since = math.inf
         self._next_wave = 0.0
+        self._failed_waves = 0  # our own waves that failed in a row (the backoff doubles)
         self._settled_since = math.inf
         self._heard_commit: set[int] = set()
         self.tree: GroupTree | None = None
@@ -623,7 +628,9 @@ class ConsensusRobot(Protocol):
             return
         self._aborted = max(self._aborted, k)
         self._frozen_wave = NO_WAVE
-        self._next_wave = ctx.now + self.params.wave_backoff
+        prm = self.params
+        self._next_wave = ctx.now + min(prm.wave_backoff * 2**self._failed_waves, prm.wave_fallback)
+        self._failed_waves += 1
         self._settled_since = math.inf
         self._broadcast(ctx)
 

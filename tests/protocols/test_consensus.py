@@ -12,6 +12,7 @@ from protocols.consensus import NO_WAVE, ConsensusParams, ConsensusRobot, State
 from protocols.consensus_run import consensus_config, run_consensus_sim
 from protocols.echo_wave import Probe, WaveEcho
 from protocols.groupsize import GroupReport
+from protocols.lockstep import legacy_rng
 from protocols.reliable import Data
 from swarm_des.config import RadioConfig
 from swarm_des.networks import (
@@ -355,3 +356,22 @@ def test_a_wave_short_of_a_majority_commits_nobody():
     assert sim.protocols[14].committed == -1
     rest = [r for r in sim.protocols if r.me not in (0, 1, 2, 14)]
     assert len({r.committed for r in rest}) == 1 and rest[0].committed >= 0
+
+
+@pytest.mark.slow
+def test_failed_waves_back_off_more_and_more():
+    """Waves close behind each other keep a frozen majority from winning a pocket over: on
+    500-1 (d=2, seed 1) with a 0.1 s back-off and no doubling, 13 waves failed in a row
+    and it took 450 periods. Doubling the wait ends it within a few waves."""
+    net = load_network("500-1")
+    initial = rules.initial_preferences(legacy_rng(1), net.size, 2)
+    summary, sim, *_ = run_consensus_sim(
+        place_network(net), ConsensusParams(decisions=2, wave_backoff=0.1), seed=1, initial=initial
+    )
+    starts = [e.time for e in sim.trace if e.kind == "wave_start"]
+    failed = [e.time for e in sim.trace if e.kind == "wave" and not dict(e.data)["ok"]]
+    assert summary["agreement"] and not summary["early_commit"]
+    assert len(starts) <= 5 and summary["periods"] < 120, (len(starts), summary["periods"])
+    assert len(failed) == len(starts) - 1 >= 2  # (the case needs two failures to show it)
+    for i, (end, nxt) in enumerate(zip(failed, starts[1:], strict=True)):
+        assert nxt - end >= 0.1 * 2**i - 1e-9  # the i-th failure in a row waits 0.1 * 2**i
