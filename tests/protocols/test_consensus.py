@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from protocols import rules
 from protocols.consensus import NO_WAVE, ConsensusParams, ConsensusRobot, State
-from protocols.consensus_run import consensus_config, run_consensus_sim
+from protocols.consensus_run import _entropy_sum, consensus_config, run_consensus_sim
 from protocols.echo_wave import Probe, WaveEcho
 from protocols.groupsize import GroupReport
 from protocols.lockstep import legacy_rng
@@ -375,3 +375,22 @@ def test_failed_waves_back_off_more_and_more():
     assert len(failed) == len(starts) - 1 >= 2  # (the case needs two failures to show it)
     for i, (end, nxt) in enumerate(zip(failed, starts[1:], strict=True)):
         assert nxt - end >= 0.1 * 2**i - 1e-9  # the i-th failure in a row waits 0.1 * 2**i
+
+
+@given(
+    st.integers(1, 40),
+    st.integers(2, 12),
+    st.integers(0, 2**32 - 1),
+    st.floats(0.0, 0.5),
+)
+@settings(max_examples=60, deadline=None)
+def test_observer_entropy_sum_is_the_sum_of_row_entropies(n, d, seed, zeros):
+    """The observer's one-array entropy sum equals the per-row entropies added up (zero
+    entries included, which contribute nothing)."""
+    rng = np.random.default_rng(seed)
+    rows = rng.random((n, d))
+    rows[rng.random((n, d)) < zeros] = 0.0
+    rows[:, 0] += 1e-3  # no all-zero row
+    rows /= rows.sum(axis=1, keepdims=True)
+    expected = sum(rules.entropy(r) for r in rows)
+    assert _entropy_sum(list(rows)) == pytest.approx(expected, rel=1e-12, abs=1e-12)
