@@ -86,10 +86,6 @@ class GroupTree:
         self.news = [(w, e) for w, e in self.news if w != who][-(_NEWS_KEPT - 1) :]
         self.news.append((who, newer))
 
-    def _know(self, who: int, epoch: int) -> None:
-        if epoch > self.known_epoch.get(who, -1):
-            self.known_epoch[who] = epoch
-
     def _stale(self, leader: int, epoch: int) -> bool:
         newer = self.known_epoch.get(leader, -1)
         if epoch < newer:  # a ghost: the leader has changed its decision since
