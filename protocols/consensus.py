@@ -263,7 +263,7 @@ class ConsensusRobot(Protocol):
             self._drop(ctx, j)
         self._refresh_tree()
         self._update(ctx)
-        if not self.wave.voted and self.wave.awaiting_vote:
+        if self.wave.awaiting_vote:
             self._reconsider_vote(ctx)
         self._maybe_start_wave(ctx)
         self._ticks_quiet += 1
@@ -346,19 +346,23 @@ class ConsensusRobot(Protocol):
                     self._broadcast(ctx)
         if self._may_lead_waves():
             self._maybe_start_wave(ctx)  # the news may be what the wave waited for
-        wave = self.wave
-        if not wave.voted and wave.awaiting_vote:
+        if self.wave.awaiting_vote:
             self._reconsider_vote(ctx)
 
     def _subtree_count_urgent(self) -> bool:
         """Whether our group is a majority and our subtree count changed since we last
         sent it (then the root's count of the whole group is waiting for ours)."""
-        tree = self.tree
-        assert tree is not None
-        if 2 * tree.report.size <= tree.n:
+        if not self._in_majority():
             return False
         self._refresh_tree()
-        return tree.report.sub != self._sent_sub
+        assert self.tree is not None
+        return self.tree.report.sub != self._sent_sub
+
+    def _in_majority(self) -> bool:
+        """Whether our group-size estimate is over half of N."""
+        tree = self.tree
+        assert tree is not None
+        return 2 * tree.report.size > tree.n
 
     def _refresh_tree(self) -> bool:
         """Recompute our group report if a neighbour's changed (lazily: at most once per
@@ -501,13 +505,9 @@ class ConsensusRobot(Protocol):
         return all(groups[j].decision == dec for j in nbs)
 
     def _weights(self, nbs: tuple[int, ...]) -> list[float]:
-        """Neighbour weights of the disagreeing branch (:meth:`_weight` of each report)."""
-        groups = self._nb_group
-        if not self.params.tie_break:
-            return [float(groups[j].size) for j in nbs]
-        d = self.params.decisions
-        # rules.tie_break_weight inlined, the same expression (so the same bits)
-        return [float(r.size) + 0.5 * (d - r.decision) / d for r in map(groups.__getitem__, nbs)]
+        """Neighbour weights of the disagreeing branch."""
+        groups, weight = self._nb_group, self._weight
+        return [weight(groups[j]) for j in nbs]
 
     def _may_lead_waves(self) -> bool:
         """Whether this robot may start termination waves: the leader of its group tree
@@ -520,8 +520,7 @@ class ConsensusRobot(Protocol):
         """Whether a wave may start after ``wave_fallback`` settled seconds although the
         group looks short of the quorum (crashed robots never report): only for a group
         of over half of N, so small groups' leaders do not flood the swarm with waves."""
-        assert self.tree is not None
-        return 2 * self.tree.report.size > self.tree.n
+        return self._in_majority()
 
     def _wave_value(self) -> int:
         """What a termination wave asks every robot to hold (here: the argmax)."""

@@ -122,7 +122,7 @@ class EchoWave:
     @property
     def awaiting_vote(self) -> bool:
         """Whether this robot deferred its vote in the current wave and has not cast it."""
-        return self.active and not self.voted
+        return not self.voted and self.active  # (asked on every message: cheap test first)
 
     def cast(self, ctx: RobotContext, ok: bool) -> None:
         """Cast the deferred vote of the current wave."""

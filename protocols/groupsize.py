@@ -83,15 +83,19 @@ class GroupTree:
         the epoch we know of makes them stale, and the news spreads at message speed."""
         newer = self.known_epoch.get(who, 0) + 1
         self.known_epoch[who] = newer
+        self._file_news(who, newer)
+
+    def _file_news(self, who: int, epoch: int) -> None:
+        """Carry ``(who, epoch)`` in our reports, replacing older news of ``who`` and
+        dropping the oldest beyond ``_NEWS_KEPT``."""
         self.news = [(w, e) for w, e in self.news if w != who][-(_NEWS_KEPT - 1) :]
-        self.news.append((who, newer))
+        self.news.append((who, epoch))
 
     def _stale(self, leader: int, epoch: int) -> bool:
         newer = self.known_epoch.get(leader, -1)
         if epoch < newer:  # a ghost: the leader has changed its decision since
             if all(w != leader or e < newer for w, e in self.news):
-                self.news = [(w, e) for w, e in self.news if w != leader][-(_NEWS_KEPT - 1) :]
-                self.news.append((leader, newer))
+                self._file_news(leader, newer)
             return True
         return False
 
@@ -138,22 +142,9 @@ class GroupTree:
             size = sub
         else:
             size = max(sub, min(reports[parent].size, n))
-        cur = self.report
-        news = self.news
-        if (
-            cur.size == size
-            and cur.sub == sub
-            and cur.parent == parent
-            and cur.hops == hops
-            and cur.leader == leader
-            and cur.leader_epoch == lepoch
-            and cur.epoch == epoch
-            and cur.decision == decision
-            and cur.news == tuple(news)
-        ):
+        fields = (decision, epoch, leader, lepoch, hops, parent, sub, size, tuple(self.news))
+        if fields == self.report:
             # keep the old object when nothing changed: receivers skip the compare by identity
-            return cur
-        self.report = GroupReport(
-            decision, epoch, leader, lepoch, hops, parent, sub, size, tuple(news)
-        )
+            return self.report
+        self.report = GroupReport(*fields)
         return self.report
