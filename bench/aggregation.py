@@ -13,8 +13,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from protocols.aggregation import AggregationParams
-from protocols.aggregation_run import arena_side, run_aggregation
+from protocols.aggregation.protocol import AggregationParams
+from protocols.aggregation.run import arena_side, run_aggregation
 from swarm_des.config import SwarmConfig
 
 

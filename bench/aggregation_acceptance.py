@@ -13,8 +13,8 @@ import statistics
 import sys
 from concurrent.futures import ProcessPoolExecutor
 
-from protocols.aggregation import AggregationParams
-from protocols.aggregation_run import arena_side, run_aggregation
+from protocols.aggregation.protocol import AggregationParams
+from protocols.aggregation.run import arena_side, run_aggregation
 from swarm_des.config import RadioConfig, SwarmConfig
 
 CONDITIONS = {

@@ -17,9 +17,9 @@ import statistics
 import time
 
 from protocols import rules
-from protocols.consensus import ConsensusParams
-from protocols.consensus_run import run_consensus_sim
-from protocols.lockstep import legacy_rng, run_consensus
+from protocols.consensus.protocol import ConsensusParams
+from protocols.consensus.run import run_consensus_sim
+from protocols.oracles.lockstep import legacy_rng, run_consensus
 from swarm_des.networks import load_network, place_network
 
 

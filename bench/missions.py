@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from protocols.missions_run import run_mission
+from protocols.missions.run import run_mission
 from swarm_des.shapes import CATALOGUE, catalogue_shape
 from swarm_des.trace import Observer
 

@@ -16,10 +16,9 @@ import os
 import statistics
 import time
 
-from protocols.consensus_run import consensus_config
-from protocols.lockstep import legacy_rng, run_roles
-from protocols.roles import RolesParams
-from protocols.roles_run import run_roles_sim
+from protocols.oracles.lockstep import legacy_rng, run_roles
+from protocols.roles.protocol import RolesParams
+from protocols.roles.run import run_roles_sim
 from swarm_des.config import RadioConfig
 from swarm_des.networks import load_network, place_network
 
@@ -43,7 +42,7 @@ def main() -> None:
         net = load_network(name)
         placement = place_network(net)
         graph = net.to_graph()
-        cfg = consensus_config(placement, radio=RadioConfig(loss=args.loss))
+        cfg = placement.swarm_config(awake=True, radio=RadioConfig(loss=args.loss))
         per, msgs, copies, walls, ok, rounds, trans, lwalls = [], [], [], [], 0, [], [], []
         cpus = []
         for seed in range(args.seeds):

@@ -17,8 +17,8 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from protocols.aggregation import AggregationParams
-from protocols.aggregation_run import arena_side, run_aggregation
+from protocols.aggregation.protocol import AggregationParams
+from protocols.aggregation.run import arena_side, run_aggregation
 from swarm_des.config import SwarmConfig
 
 

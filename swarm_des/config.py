@@ -21,6 +21,7 @@ from typing import Any
 
 import tomli_w
 
+from swarm_des.atomic import atomic_write_text
 from swarm_des.errors import ConfigError
 from swarm_des.latency import parse_latency
 
@@ -332,7 +333,6 @@ def save_toml(
     path: str | os.PathLike[str], config: SwarmConfig, extra: Mapping[str, Any] | None = None
 ) -> None:
     """Write ``config`` (table ``[swarm]``) and optional extra tables to ``path`` atomically."""
-    from swarm_des.trace import atomic_write_text  # local: trace imports config
 
     doc: dict[str, Any] = {"swarm": config.to_dict()}
     if extra:

@@ -346,11 +346,13 @@ class Placement:
     arena: tuple[float, float]
     graph: nx.Graph
 
-    def swarm_config(self, **overrides: Any) -> SwarmConfig:
+    def swarm_config(self, *, awake: bool = False, **overrides: Any) -> SwarmConfig:
         """A :class:`~swarm_des.config.SwarmConfig` with robots, arena and ranges set.
 
         Sensing range equals communication range, so what a robot senses is what it can
-        talk to. ``overrides`` replace any field (for example ``radio=...``).
+        talk to. With ``awake`` every robot starts at t = 0 (no dormant timers), as the
+        stages that run on a fixed network assume. ``overrides`` replace any field (for
+        example ``radio=...``).
         """
         from swarm_des.config import SwarmConfig  # the kernel config, only when asked for
 
@@ -360,6 +362,8 @@ class Placement:
             "comm_range": self.comm_range,
             "sensing_range": self.comm_range,
         }
+        if awake:
+            fields["dormant"] = (0.0, 0.0)
         fields.update(overrides)
         return SwarmConfig(**fields)
 

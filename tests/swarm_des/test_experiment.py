@@ -4,7 +4,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from protocols.gossip import EchoMax
+from protocols.gossip.protocol import EchoMax
 from swarm_des.config import SwarmConfig
 from swarm_des.errors import ConfigError
 from swarm_des.experiment import RunSpec, run_many, sweep_seeds

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from protocols.gossip import EchoMax, GossipMax
+from protocols.gossip.protocol import EchoMax, GossipMax
 from swarm_des.config import RadioConfig, SwarmConfig
 from swarm_des.errors import ConfigError
 from swarm_des.simulation import Simulation

@@ -2,7 +2,7 @@
 
 from hypothesis import given, settings
 
-from protocols.gossip import GossipMax
+from protocols.gossip.protocol import GossipMax
 from swarm_des.config import SwarmConfig
 from swarm_des.simulation import Simulation
 from swarm_des.testing import FakeContext, check_counters, swarm_configs

@@ -1,0 +1,1 @@
+"""Aggregation: dormant robots wake and gather into one network, line or loop."""

@@ -1,0 +1,1 @@
+"""Collective decision making: probabilistic consensus on a fixed network or a loop."""

@@ -1,0 +1,1 @@
+"""Max-id gossip: echo election with termination detection, and moving gossip."""

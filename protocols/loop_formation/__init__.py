@@ -1,0 +1,1 @@
+"""Loop formation: robots disperse and climb into a loop in role order."""

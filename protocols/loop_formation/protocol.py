@@ -1,0 +1,765 @@
+"""Ordered loop formation by climbing (spec sections 3.4 and 11.4; demo_1 S4).
+
+Robots with assigned roles disperse, then gather into one loop whose counter-clockwise
+order is the role order:
+
+* ``dormant``: the robot drives straight on for a random time (dispersal), heading away
+  from any loop robot it senses.
+* ``free``: it drives straight on (walls reflect it) until it senses a loop robot. The robot
+  holding role 0 is the loop's founder: while free it asks the closest robot it senses to
+  pair (``PairReq``); a free robot accepts and the two form a 2-robot loop.
+* ``climbing``: it orbits its key robot K counter-clockwise. Loop robots beacon their role,
+  right neighbour and its role; when K's right neighbour Nx is in sensing range and the
+  climber's role falls between r_K and r_Nx it asks K for the slot (``InsertReq``),
+  otherwise it takes Nx as its key and climbs on.
+* ``on-loop``: K arbitrates its right slot. It collects the requests that arrive before its
+  next tick, lets in the one whose role comes first after its own (the reference's rule),
+  answers the others with the new right neighbour (``InsertNack``), and tells its old right
+  neighbour its new left (``SetLeft``, retransmitted until acknowledged). Loop robots keep
+  their spacing with the fixed-step SMA rule towards the regular polygon of the loop's
+  current size, which they learn by gossiping a grow-only membership set in the beacons.
+
+Only one robot (role 0) can found a loop, so there are never competing groups to disband;
+roles are unique after role assignment, which is what makes this possible.
+
+The founder ends the stage: once its membership estimate reaches N it sends a counting
+wave around the loop (:mod:`protocols.blocks.ring`); when the wave comes back having visited N
+robots, each of which had the sender as its left neighbour and no insertion in progress,
+every robot is on the loop in role order. After ``grace`` seconds of spacing it sends a
+``done`` wave, on which every robot stops (and a mission starts reshaping).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from protocols.blocks.ring import RingAck, RingRelay, RingToken
+from protocols.blocks.stage import StageProtocol
+from protocols.rules.loop_geometry import (
+    between,
+    circle_angle,
+    cross,
+    orbit_velocity,
+    seek_remembered,
+    slot_offset,
+    sma_feedback,
+)
+from swarm_des.robot import RobotContext
+
+__all__ = [
+    "InsertAck",
+    "InsertNack",
+    "InsertReq",
+    "LoopBeacon",
+    "LoopFormationParams",
+    "LoopFormationProtocol",
+    "LoopFormer",
+    "PairAck",
+    "PairCancel",
+    "PairNack",
+    "PairReq",
+    "SetLeft",
+    "SetLeftAck",
+]
+
+
+# ---- messages --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class LoopBeacon:
+    """A loop robot's periodic broadcast: what climbers need, and the membership set."""
+
+    role: int
+    left: int
+    right: int
+    right_role: int
+    members: int  # bitmask of the loop's robot ids (grow-only)
+
+
+@dataclass(frozen=True, slots=True)
+class PairReq:
+    """The founder asks a free robot to form a 2-robot loop."""
+
+    role: int
+
+
+@dataclass(frozen=True, slots=True)
+class PairAck:
+    """A free robot accepts to pair with the founder."""
+
+    role: int
+
+
+@dataclass(frozen=True, slots=True)
+class PairNack:
+    """The robot is not free."""
+
+
+@dataclass(frozen=True, slots=True)
+class PairCancel:
+    """The founder paired with another robot meanwhile: the acker is free again."""
+
+
+@dataclass(frozen=True, slots=True)
+class InsertReq:
+    """A climber asks its key for the slot between the key and ``right``."""
+
+    role: int
+    right: int
+
+
+@dataclass(frozen=True, slots=True)
+class InsertAck:
+    """The key let the climber in: its neighbours are now (key, ``right``)."""
+
+    right: int
+    right_role: int
+
+
+@dataclass(frozen=True, slots=True)
+class InsertNack:
+    """Refused: the key's right neighbour is ``right`` (re-test the slot against it)."""
+
+    right: int
+    right_role: int
+
+
+@dataclass(frozen=True, slots=True)
+class SetLeft:
+    """From a robot just inserted to its right neighbour: your left is ``left``, not ``old``."""
+
+    left: int
+    old: int
+
+
+@dataclass(frozen=True, slots=True)
+class SetLeftAck:
+    """Acknowledges :class:`SetLeft`."""
+
+    left: int
+
+
+_MESSAGES = (
+    LoopBeacon,
+    PairReq,
+    PairAck,
+    PairNack,
+    PairCancel,
+    InsertReq,
+    InsertAck,
+    InsertNack,
+    SetLeft,
+    SetLeftAck,
+    RingToken,
+    RingAck,
+)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LoopFormationParams:
+    """Parameters of loop formation (reference values from spec section 1.1 where it has them).
+
+    Attributes
+    ----------
+    spacing : float
+        Desired side D (0.52).
+    disperse : (float, float)
+        Range of the dispersal time (the reference's dormant life U[2, 6) s).
+    beacon_period : float
+        A loop robot beacons at most this often (seconds), at its next tick or poll.
+    fresh : float
+        Age (s) beyond which a beacon is not acted on.
+    dead_zone : float
+        Loop robots stand still when ``0.5 |fb|`` is below this and both sides exceed
+        ``crowd * spacing`` (spec 2.6 fixed-step mode).
+    crowd : float
+        Crowding guard, as a fraction of the spacing (0.85).
+    k_lin, k_bend : float
+        SMA constants (1.0, 0.8).
+    side_margin : float
+        Margin of the 2-robot-loop side test (spec 11.5.6).
+    retry : float
+        Seconds before a pairing or insertion request is repeated.
+    rto : float
+        Retransmission time-out of ``SetLeft`` and of wave hops.
+    grace : float
+        Seconds of spacing between detecting the complete loop and stopping (1.0).
+    count_every : float
+        Seconds between the founder's counting waves.
+    wall_gain : float
+        Loop robots are pushed off walls closer than the sensing range with this gain
+        (a deviation: the reference lets climbing and loop robots leave the world).
+    wander : float
+        Mean seconds between random changes of heading of a free robot.
+    poll : float
+        Dormant and free robots act every this many seconds instead of every tick.
+    lost_pair : float
+        A member of a 2-robot loop that has not sensed its partner for this long leaves it
+        (spec 11.5.5: lost robots).
+    rest_poll : float
+        A loop robot standing still in the dead zone acts every this many seconds.
+    """
+
+    spacing: float = 0.52
+    disperse: tuple[float, float] = (2.0, 6.0)
+    beacon_period: float = 0.2
+    fresh: float = 0.6
+    dead_zone: float = 0.1
+    crowd: float = 0.85
+    k_lin: float = 1.0
+    k_bend: float = 0.8
+    side_margin: float = 0.01
+    retry: float = 0.3
+    rto: float = 0.1
+    grace: float = 1.0
+    count_every: float = 1.0
+    wall_gain: float = 2.0
+    wander: float = 5.0
+    poll: float = 0.15
+    lost_pair: float = 5.0
+    rest_poll: float = 0.2
+
+
+@dataclass(slots=True)
+class _Seen:
+    """The last beacon heard from a loop robot, and when."""
+
+    time: float
+    beacon: LoopBeacon
+
+
+class LoopFormer:
+    """One robot's loop-formation stage; usable alone or inside a mission.
+
+    Parameters
+    ----------
+    role : int
+        This robot's role (0 founds the loop).
+    robots : int
+        N, the number of robots and roles (a design parameter).
+    params : LoopFormationParams
+    on_done : callable, optional
+        ``on_done(ctx, left, right)`` when the robot learns the loop is complete and stops.
+    """
+
+    def __init__(
+        self,
+        role: int,
+        robots: int,
+        params: LoopFormationParams | None = None,
+        *,
+        on_done: Callable[[RobotContext, int, int], None] | None = None,
+    ) -> None:
+        self.role = role
+        self.n = robots
+        self.params = params or LoopFormationParams()
+        self.on_done = on_done
+        self.state = "dormant"
+        self.left = self.right = -1
+        self.right_role = -1
+        self.members = 0
+        self.key = -1
+        self.seen: dict[int, _Seen] = {}
+        self.heading = (1.0, 0.0)
+        self.request: tuple[int, int, float] | None = None  # (key, right, sent at)
+        self.pair: tuple[int, float] | None = None  # founder: (asked robot, sent at)
+        self.refused: dict[int, float] = {}
+        self.requests: dict[int, tuple[int, int]] = {}  # climber -> (role, expected right)
+        self.inserted: dict[int, tuple[int, int]] = {}  # climber -> (its right, right role)
+        # after our insertion: (right, the left it had) until the right acknowledges us
+        self.set_left: tuple[int, int] | None = None
+        self.relay = RingRelay("loop", self.params.rto)
+        self._ticks = 0
+        self._last_rel: dict[int, tuple[float, float]] = {}
+        self.formed_at: float | None = None
+        self._wave_out: float | None = None  # when the outstanding counting wave started
+        self._seen_partner = 0.0  # last time both loop neighbours were sensed
+        self._last_beacon = -math.inf
+        self._wave_limit = 2.0 + 0.1 * robots
+
+    @property
+    def founder(self) -> bool:
+        """Whether this robot founds the loop (role 0)."""
+        return self.role == 0
+
+    @property
+    def finished(self) -> bool:
+        """Whether this robot has stopped (the loop is complete)."""
+        return self.state == "done"
+
+    # -- state changes --------------------------------------------------------------------
+    def _set(self, ctx: RobotContext, state: str) -> None:
+        self.state = state
+        ctx.set_state(f"loop:{state}")
+        if state in ("dormant", "free"):
+            # Straight movers only look around now and then: polling instead of ticking
+            # keeps a swarm of wanderers cheap (they move less than 0.2 between looks).
+            ctx.pause_ticks()
+            if not ctx.has_timer("loop:poll"):
+                ctx.set_timer("loop:poll", self.params.poll)
+        else:
+            ctx.cancel_timer("loop:poll")
+            ctx.resume_ticks()
+
+    def _drive(self, ctx: RobotContext, angle: float) -> None:
+        self.heading = (math.cos(angle), math.sin(angle))
+        ctx.set_velocity(ctx.config.speed * self.heading[0], ctx.config.speed * self.heading[1])
+
+    def _join(
+        self, ctx: RobotContext, left: int, right: int, right_role: int, members: int
+    ) -> None:
+        self.left, self.right, self.right_role = left, right, right_role
+        self.members = members | (1 << ctx.id) | (1 << left) | (1 << right)
+        self.request = self.pair = None
+        self._seen_partner = ctx.now
+        self._set(ctx, "on-loop")
+        ctx.link(left)
+        ctx.link(right)
+        ctx.record("loop_join", role=self.role, left=left, right=right)
+        self._beacon(ctx)
+
+    # -- handlers -------------------------------------------------------------------------
+    def start(self, ctx: RobotContext) -> None:
+        """Disperse: drive in a random direction for a random time."""
+        lo, hi = self.params.disperse
+        self._set(ctx, "dormant")
+        self._drive(ctx, float(ctx.rng.uniform(-math.pi, math.pi)))
+        ctx.set_timer("loop:wake", float(ctx.rng.uniform(lo, hi)) if hi > 0 else 0.0)
+        if self.founder:
+            ctx.set_timer("loop:count", self.params.count_every)
+
+    def tick(self, ctx: RobotContext) -> None:
+        """One control period: act according to the state."""
+        self._ticks += 1
+        state = self.state
+        if state == "dormant":
+            self._tick_dormant(ctx)
+        elif state == "free":
+            self._tick_free(ctx)
+        elif state == "climbing":
+            self._tick_climbing(ctx)
+        elif state == "on-loop":
+            self._tick_loop(ctx)
+
+    def timer(self, ctx: RobotContext, name: str, data: Any) -> bool:
+        """Handle this stage's timers; return whether ``name`` was one of them."""
+        if name == "loop:rest":
+            if self.state == "on-loop":
+                self.tick(ctx)
+            return True
+        if name == "loop:poll":
+            if self.state in ("dormant", "free"):
+                self.tick(ctx)
+                if self.state in ("dormant", "free"):
+                    ctx.set_timer("loop:poll", self.params.poll)
+            return True
+        if name == "loop:wake":
+            if self.state == "dormant":
+                self._set(ctx, "free")
+            return True
+        if name == "loop:arbitrate":
+            self._arbitrate(ctx)
+            return True
+        if name == "loop:setleft":
+            if self.set_left is not None:
+                right, old = self.set_left
+                ctx.send(right, SetLeft(ctx.id, old))
+                ctx.set_timer("loop:setleft", self.params.rto)
+            return True
+        if name == "loop:count":
+            self._count(ctx)
+            return True
+        if name == "loop:grace":
+            self._switch_done(ctx)
+            self.relay.start(ctx, self.right, "done")
+            return True
+        if name == self.relay.timer_name:
+            self.relay.retransmit(ctx, self.right)
+            return True
+        return False
+
+    def message(self, ctx: RobotContext, sender: int, msg: Any) -> bool:
+        """Handle a message of this stage; return whether it was one."""
+        if not isinstance(msg, _MESSAGES):
+            return False
+        if isinstance(msg, LoopBeacon):
+            self._on_beacon(ctx, sender, msg)
+        elif isinstance(msg, RingToken | RingAck):
+            if msg.channel == self.relay.channel:
+                token = self.relay.receive(ctx, sender, msg)
+                if token is not None:
+                    self._on_token(ctx, sender, token)
+            else:
+                return False
+        elif isinstance(msg, PairReq):
+            self._on_pair_req(ctx, sender, msg)
+        elif isinstance(msg, PairAck):
+            if self.founder and self.state == "free":
+                self._join(ctx, sender, sender, msg.role, 0)
+            elif self.founder and sender not in (self.left, self.right):
+                # asked two robots in turn and both said yes: we kept the first (spec 11.5.2)
+                ctx.send(sender, PairCancel())
+        elif isinstance(msg, PairCancel):
+            self._unpair(ctx, sender)
+        elif isinstance(msg, PairNack):
+            self.refused[sender] = ctx.now + 1.0
+            if self.pair is not None and self.pair[0] == sender:
+                self.pair = None
+        elif isinstance(msg, InsertReq):
+            self._on_insert_req(ctx, sender, msg)
+        elif isinstance(msg, InsertAck):
+            self._on_insert_ack(ctx, sender, msg)
+        elif isinstance(msg, InsertNack):
+            if self.state == "climbing" and self.request is not None and self.request[0] == sender:
+                self.request = None
+                self._note_right(sender, msg.right, msg.right_role, ctx.now)
+        elif isinstance(msg, SetLeft):
+            self._on_set_left(ctx, sender, msg)
+        elif isinstance(msg, SetLeftAck):
+            if self.set_left is not None and self.set_left[0] == sender and msg.left == ctx.id:
+                self.set_left = None
+                ctx.cancel_timer("loop:setleft")
+        return True
+
+    # -- dormant and free -----------------------------------------------------------------
+    def _loop_robots_sensed(self, ctx: RobotContext) -> list[Any]:
+        fresh = ctx.now - self.params.fresh
+        seen = self.seen
+        return [nb for nb in ctx.sense() if nb.id in seen and seen[nb.id].time >= fresh]
+
+    def _tick_dormant(self, ctx: RobotContext) -> None:
+        near = self._loop_robots_sensed(ctx)
+        if near:  # head straight away from the closest loop robot (spec 3.4, state -1)
+            nb = min(near, key=lambda b: b.dist)
+            self._drive(ctx, math.atan2(-nb.dy, -nb.dx))
+        else:
+            self._keep_heading(ctx)
+
+    def _keep_heading(self, ctx: RobotContext) -> None:
+        # walls reflect the actual velocity; adopt it so the heading follows the bounce
+        vx, vy = ctx.velocity
+        speed = math.hypot(vx, vy)
+        if speed > 1e-9:
+            self.heading = (vx / speed, vy / speed)
+        ctx.set_velocity(ctx.config.speed * self.heading[0], ctx.config.speed * self.heading[1])
+
+    def _tick_free(self, ctx: RobotContext) -> None:
+        near = self._loop_robots_sensed(ctx)
+        if near:
+            self.key = min(near, key=lambda b: b.dist).id
+            self._set(ctx, "climbing")
+            self._tick_climbing(ctx)
+            return
+        if ctx.rng.random() < self.params.poll / self.params.wander:
+            # A new random heading now and then: between walls a straight run can settle on
+            # a periodic path that never meets the loop (the reference's anti-perpendicular
+            # wall deviation serves the same end).
+            self._drive(ctx, float(ctx.rng.uniform(-math.pi, math.pi)))
+        else:
+            self._keep_heading(ctx)
+        if self.founder:
+            self._ask_pair(ctx)
+
+    def _ask_pair(self, ctx: RobotContext) -> None:
+        now = ctx.now
+        if self.pair is not None and now - self.pair[1] < self.params.retry:
+            return
+        options = [nb for nb in ctx.sense() if self.refused.get(nb.id, -math.inf) < now]
+        if not options:
+            self.pair = None
+            return
+        target = (
+            self.pair[0]
+            if self.pair is not None and any(nb.id == self.pair[0] for nb in options)
+            else min(options, key=lambda b: b.dist).id
+        )
+        self.pair = (target, now)
+        ctx.send(target, PairReq(self.role))
+
+    def _on_pair_req(self, ctx: RobotContext, sender: int, msg: PairReq) -> None:
+        if self.state == "free":
+            self._join(ctx, sender, sender, msg.role, 0)
+            ctx.send(sender, PairAck(self.role))
+        elif self.state == "on-loop" and self.left == sender == self.right:
+            ctx.send(sender, PairAck(self.role))  # our first ack was lost
+        else:
+            ctx.send(sender, PairNack())
+
+    # -- climbing -------------------------------------------------------------------------
+    def _note_right(self, robot: int, right: int, right_role: int, now: float) -> None:
+        seen = self.seen.get(robot)
+        if seen is not None:
+            b = seen.beacon
+            self.seen[robot] = _Seen(now, LoopBeacon(b.role, b.left, right, right_role, b.members))
+
+    def _tick_climbing(self, ctx: RobotContext) -> None:
+        sensed = {nb.id: nb for nb in ctx.sense()}
+        key = sensed.get(self.key)
+        if key is None:
+            if self.request is None:  # lost the key: back to wandering
+                self.key = -1
+                self._set(ctx, "free")
+                self._keep_heading(ctx)
+            return
+        vx, vy = orbit_velocity(key.dx, key.dy, self.params.spacing, ctx.config.speed)
+        ctx.set_velocity(vx, vy)
+        if self.request is not None:
+            k, right, sent = self.request
+            if ctx.now - sent >= self.params.retry:  # no answer yet: ask again, same slot
+                self.request = (k, right, ctx.now)
+                ctx.send(k, InsertReq(self.role, right))
+            return
+        seen = self.seen.get(self.key)
+        if seen is None or seen.time < ctx.now - self.params.fresh:
+            return
+        b = seen.beacon
+        nxt = sensed.get(b.right)
+        if nxt is None:
+            return
+        if b.left == b.right:  # a 2-robot loop: insert only from the side a CCW orbit reaches
+            if cross(-key.dx, -key.dy, nxt.dx - key.dx, nxt.dy - key.dy) <= self.params.side_margin:
+                return
+        if between(b.role, self.role, b.right_role, self.n):
+            # where both future neighbours are now, in case they are out of range at the join
+            self._last_rel[self.key] = (0.5 * key.dx, 0.5 * key.dy)
+            self._last_rel[b.right] = (0.5 * nxt.dx, 0.5 * nxt.dy)
+            self.request = (self.key, b.right, ctx.now)
+            ctx.send(self.key, InsertReq(self.role, b.right))
+        elif b.right in self.seen:
+            self.key = b.right  # climb on, at once
+        else:
+            return
+
+    def _on_insert_ack(self, ctx: RobotContext, sender: int, msg: InsertAck) -> None:
+        if self.state in ("climbing", "free", "dormant"):
+            members = self.seen[sender].beacon.members if sender in self.seen else 0
+            self._join(ctx, sender, msg.right, msg.right_role, members)
+            # Our new right neighbour still has the key as its left. We tell it, not the key:
+            # we sensed it a moment ago, while the key may already be out of its range.
+            self.set_left = (msg.right, sender)
+            ctx.send(msg.right, SetLeft(ctx.id, sender))
+            ctx.set_timer("loop:setleft", self.params.rto)
+
+    def _unpair(self, ctx: RobotContext, partner: int) -> None:
+        """Leave a 2-robot loop with ``partner`` and wander again."""
+        if self.state != "on-loop" or not (self.left == self.right == partner):
+            return
+        if self.inserted or self.set_left is not None:
+            return  # someone already climbed in: the loop is real
+        ctx.unlink(partner)
+        ctx.record("loop_unpair", partner=partner)
+        self.left = self.right = self.right_role = -1
+        self.members = 0
+        self._set(ctx, "free")
+        self._drive(ctx, float(ctx.rng.uniform(-math.pi, math.pi)))
+
+    # -- on the loop ----------------------------------------------------------------------
+    def _beacon(self, ctx: RobotContext) -> None:
+        self._last_beacon = ctx.now
+        ctx.broadcast(LoopBeacon(self.role, self.left, self.right, self.right_role, self.members))
+
+    def _on_beacon(self, ctx: RobotContext, sender: int, msg: LoopBeacon) -> None:
+        self.seen[sender] = _Seen(ctx.now, msg)
+        if self.founder and msg.left == msg.right == ctx.id:
+            if self.state == "free":  # its beacon overtook its PairAck
+                self._join(ctx, sender, sender, msg.role, 0)
+            elif self.state == "on-loop" and sender not in (self.left, self.right):
+                ctx.send(sender, PairCancel())  # it thinks it pairs with us: cancel was lost
+        if self.state == "on-loop":
+            self.members |= msg.members
+
+    def _tick_loop(self, ctx: RobotContext) -> None:
+        if ctx.now - self._last_beacon >= self.params.beacon_period:
+            self._beacon(ctx)
+        self._rest(ctx, self._steer_loop(ctx))
+
+    def _rest(self, ctx: RobotContext, resting: bool) -> None:
+        # A loop robot at rest looks around every rest_poll seconds instead of every tick:
+        # most of a growing loop is at rest at any time, and ticks are most of the cost.
+        if resting:
+            ctx.pause_ticks()
+            if not ctx.has_timer("loop:rest"):
+                ctx.set_timer("loop:rest", self.params.rest_poll)
+        else:
+            ctx.cancel_timer("loop:rest")
+            ctx.resume_ticks()
+
+    def _steer_loop(self, ctx: RobotContext) -> bool:
+        """Keep the spacing (SMA); return whether the robot stands still in the dead zone."""
+        sensed = {nb.id: (nb.dx, nb.dy) for nb in ctx.sense()}
+        for j in (self.left, self.right):
+            if j in sensed:
+                # remember the midpoint: a lost neighbour (sensing is symmetric) heads for
+                # the same point, so the two meet again
+                self._last_rel[j] = (0.5 * sensed[j][0], 0.5 * sensed[j][1])
+        p = self.params
+        if self.left not in sensed or self.right not in sensed:
+            # a neighbour out of range: head for the midpoint last shared with it
+            missing = self.left if self.left not in sensed else self.right
+            if self.left == self.right and ctx.now - self._seen_partner > p.lost_pair:
+                self._unpair(ctx, missing)  # a lone pair member: the pair is gone
+                return False
+            x, y = self._last_rel.get(missing, (0.0, 0.0))
+            vx, vy, x, y = seek_remembered(x, y, ctx.config.speed, ctx.config.control_period)
+            self._last_rel[missing] = (x, y)
+            ctx.set_velocity(vx, vy)
+            return False
+        lx, ly = sensed[self.left]
+        self._seen_partner = ctx.now
+        if self.left == self.right:  # 2-robot loop: hold the spacing, dead zone 0.1
+            d = math.hypot(lx, ly)
+            if abs(d - p.spacing) < p.dead_zone:
+                ctx.set_velocity(0.0, 0.0)
+                return True
+            s = math.copysign(ctx.config.speed, d - p.spacing) / d
+            ctx.set_velocity(s * lx, s * ly)
+            return False
+        rx, ry = sensed[self.right]
+        size = max(3, self.members.bit_count())
+        fb = sma_feedback(lx, ly, rx, ry, circle_angle(size), p.spacing, p.k_lin, p.k_bend)
+        fx, fy = fb.fx, fb.fy
+        # Keep the loop off the walls: a climber orbits a loop robot at the spacing, and a
+        # wall closer than that would pin it (the reference lets robots leave the world).
+        for wall in ctx.sense_walls():
+            push = p.wall_gain * (ctx.config.sensing_range - wall.dist)
+            fx, fy = fx + push * wall.nx, fy + push * wall.ny
+        mag = math.hypot(fx, fy)
+        crowded = min(math.hypot(lx, ly), math.hypot(rx, ry)) <= p.crowd * p.spacing
+        if (0.5 * mag < p.dead_zone and not crowded) or mag < 1e-12:
+            ctx.set_velocity(0.0, 0.0)
+            return True
+        # the fixed step of the reference, as a speed
+        ctx.set_velocity(ctx.config.speed * fx / mag, ctx.config.speed * fy / mag)
+        return False
+
+    def _on_insert_req(self, ctx: RobotContext, sender: int, msg: InsertReq) -> None:
+        if sender in self.inserted:  # our ack was lost: repeat it
+            right, right_role = self.inserted[sender]
+            ctx.send(sender, InsertAck(right, right_role))
+            return
+        if self.state != "on-loop" or self.finished:
+            return
+        if msg.right != self.right or self.set_left is not None:
+            ctx.send(sender, InsertNack(self.right, self.right_role))
+            return
+        self.requests[sender] = (msg.role, msg.right)
+        if not ctx.has_timer("loop:arbitrate"):
+            ctx.set_timer("loop:arbitrate", ctx.config.control_period)
+
+    def _arbitrate(self, ctx: RobotContext) -> None:
+        requests, self.requests = self.requests, {}
+        valid = {
+            c: r
+            for c, (r, right) in requests.items()
+            if right == self.right and between(self.role, r, self.right_role, self.n)
+        }
+        winner = None
+        if valid and self.set_left is None and self.state == "on-loop":
+            winner = min(valid, key=lambda c: (slot_offset(valid[c], self.role, self.n), c))
+            old, old_role = self.right, self.right_role
+            self.inserted[winner] = (old, old_role)
+            if old != self.left:
+                ctx.unlink(old)
+            self.right, self.right_role = winner, valid[winner]
+            self.members |= 1 << winner
+            ctx.link(winner)
+            ctx.send(winner, InsertAck(old, old_role))
+            ctx.record("loop_insert", climber=winner, role=valid[winner], right=old)
+        for c in requests:
+            if c != winner:
+                ctx.send(c, InsertNack(self.right, self.right_role))
+
+    def _on_set_left(self, ctx: RobotContext, sender: int, msg: SetLeft) -> None:
+        if self.left == msg.left:
+            ctx.send(sender, SetLeftAck(msg.left))
+        elif self.left == msg.old and self.state in ("on-loop", "done"):
+            if self.left != self.right:
+                ctx.unlink(self.left)
+            # the newcomer climbed in next to the old left: until we sense it, look for it
+            # where we last saw the old left
+            if msg.left not in self._last_rel and msg.old in self._last_rel:
+                self._last_rel[msg.left] = self._last_rel[msg.old]
+            self.left = msg.left
+            self.members |= 1 << msg.left
+            ctx.link(msg.left)
+            ctx.send(sender, SetLeftAck(msg.left))
+        # otherwise an earlier SetLeft has not arrived yet: no ack, the sender repeats
+
+    # -- ending ---------------------------------------------------------------------------
+    def _count(self, ctx: RobotContext) -> None:
+        if self.formed_at is not None or self.finished:
+            return
+        # One counting wave at a time: a new wave would make the founder ignore the old one
+        # when it comes back, and around a long loop no wave would ever be read. A wave
+        # that has not come back after a generous time is given up for a new one.
+        outstanding = self._wave_out is not None and ctx.now - self._wave_out < self._wave_limit
+        if (
+            self.state == "on-loop"
+            and self.members.bit_count() >= self.n
+            and self.relay.pending is None
+            and not outstanding
+        ):
+            self._wave_out = ctx.now
+            self.relay.start(ctx, self.right, "count")
+        ctx.set_timer("loop:count", self.params.count_every)
+
+    def _consistent(self, sender: int) -> bool:
+        return sender == self.left and self.set_left is None and not self.requests
+
+    def _on_token(self, ctx: RobotContext, sender: int, token: RingToken) -> None:
+        if token.origin == ctx.id:
+            self._wave_out = None
+            if (
+                token.kind == "count"
+                and token.ok
+                and self._consistent(sender)
+                and token.hops + 1 == self.n
+                and self.formed_at is None
+            ):
+                self.formed_at = ctx.now
+                ctx.record("loop_formed_detected", hops=token.hops)
+                ctx.set_timer("loop:grace", self.params.grace)
+            return
+        if token.kind == "count":
+            ok = token.ok and self._consistent(sender) and self.state == "on-loop"
+            self.relay.forward(
+                ctx,
+                self.right,
+                RingToken(token.channel, token.origin, token.wave, token.kind, token.hops, 0.0, ok),
+            )
+        elif token.kind == "done":
+            # The initiator has stopped (in a mission it has moved on and no longer acks this
+            # stage's tokens), so the wave ends at its left neighbour.
+            if self.right != token.origin:
+                self.relay.forward(ctx, self.right, token)
+            self._switch_done(ctx)
+
+    def _switch_done(self, ctx: RobotContext) -> None:
+        if self.state == "done":
+            return
+        self._set(ctx, "done")
+        ctx.set_velocity(0.0, 0.0)
+        ctx.record("loop_done", role=self.role, left=self.left, right=self.right)
+        if self.on_done is not None:
+            self.on_done(ctx, self.left, self.right)
+
+
+class LoopFormationProtocol(StageProtocol):
+    """Loop formation as a whole protocol (the robot's role is given at start).
+
+    Parameters
+    ----------
+    role : int
+    robots : int
+    params : LoopFormationParams, optional
+    """
+
+    def __init__(self, role: int, robots: int, params: LoopFormationParams | None = None) -> None:
+        self.stage = LoopFormer(role, robots, params, on_done=self._done)
+
+    def _done(self, ctx: RobotContext, left: int, right: int) -> None:
+        ctx.pause_ticks()

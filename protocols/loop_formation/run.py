@@ -1,0 +1,118 @@
+"""Running ordered loop formation alone: given roles, random start, measured outcome."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from protocols.loop_formation.protocol import LoopFormationParams, LoopFormationProtocol
+from protocols.rules.loop_measure import loop_cycle, loop_is_simple, roles_in_order
+from swarm_des.config import SwarmConfig
+from swarm_des.simulation import Simulation
+from swarm_des.trace import RunResult
+
+__all__ = ["LoopFormationOutcome", "loop_formed", "run_loop_formation"]
+
+
+def loop_formed(stages: list[Any], roles: list[int]) -> bool:
+    """Observer predicate: one loop of all robots, consistent both ways, in role order."""
+    n = len(stages)
+    if any(s.state not in ("on-loop", "done") for s in stages):
+        return False
+    right = [s.right for s in stages]
+    if any(stages[r].left != i for i, r in enumerate(right)):
+        return False
+    return roles_in_order(loop_cycle(right, 0), roles, n)
+
+
+@dataclass
+class LoopFormationOutcome:
+    """What a loop-formation run achieved, measured by the observer."""
+
+    completed: bool
+    observer_time: float | None  # the loop first held all robots in role order
+    detect_time: float | None  # the founder learnt it (counting wave back)
+    end_time: float | None  # the last robot stopped
+    simple: bool
+    sides: tuple[float, float, float]  # min, mean, max side at the end
+    result: RunResult
+    right: list[int]
+    left: list[int]
+
+
+class _FormedWatch:
+    def __init__(self, roles: list[int]) -> None:
+        self.roles = roles
+        self.first: float | None = None
+
+    def __call__(self, sim: Simulation) -> bool:
+        stages = [p.stage for p in sim.protocols]
+        if self.first is None and loop_formed(stages, self.roles):
+            self.first = sim.now
+        return all(s.finished and s.relay.pending is None and s.set_left is None for s in stages)
+
+
+def run_loop_formation(
+    robots: int,
+    *,
+    seed: int = 0,
+    config: SwarmConfig | None = None,
+    params: LoopFormationParams | None = None,
+    roles: list[int] | None = None,
+    positions: Any = None,
+    until: float = 900.0,
+) -> LoopFormationOutcome:
+    """Form an ordered loop of ``robots`` robots with given (default: random) roles.
+
+    Parameters
+    ----------
+    robots : int
+    seed : int
+        Root seed (also draws the default roles).
+    config : SwarmConfig, optional
+        Default: the demos' arena side 8 (N/30)^(1/1.3), everyone awake at t=0 (the stage
+        disperses by itself).
+    params : LoopFormationParams, optional
+    roles : list of int, optional
+        ``roles[i]`` is robot i's role: a permutation of 0..N-1.
+    positions : array_like, optional
+        Initial positions (default uniform in the arena).
+    until : float
+        Simulated-time cap.
+    """
+    if config is None:
+        side = round(8.0 * (robots / 30.0) ** (1.0 / 1.3), 3)
+        config = SwarmConfig(robots=robots, arena=(side, side), dormant=(0.0, 0.0))
+    if roles is None:
+        roles = np.random.default_rng([seed, 0x100F]).permutation(robots).tolist()
+    params = params or LoopFormationParams()
+    role_of = list(roles)
+
+    def factory(i: int) -> LoopFormationProtocol:
+        return LoopFormationProtocol(role_of[i], robots, params)
+
+    sim = Simulation(config, factory, seed=seed, positions=positions)
+    watch = _FormedWatch(role_of)
+    result = sim.run(until=until, stop_when=watch)
+    stages = [p.stage for p in sim.protocols]
+    right = [s.right for s in stages]
+    left = [s.left for s in stages]
+    formed = loop_formed(stages, role_of)
+    pos = sim.world.positions(sim.now)
+    cycle = loop_cycle(right, 0) if formed else []
+    sides = np.hypot(*(pos[right] - pos).T) if formed else np.array([np.nan])
+    done = [e.time for e in result.trace if e.kind == "loop_done"]
+    detected = [e.time for e in result.trace if e.kind == "loop_formed_detected"]
+    return LoopFormationOutcome(
+        completed=formed and len(done) == robots,
+        observer_time=watch.first,
+        detect_time=detected[0] if detected else None,
+        end_time=max(done) if len(done) == robots else None,
+        simple=bool(cycle) and loop_is_simple(pos, cycle),
+        sides=(float(np.min(sides)), float(np.mean(sides)), float(np.max(sides))),
+        result=result,
+        right=right,
+        left=left,
+    )

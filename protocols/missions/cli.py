@@ -1,0 +1,178 @@
+"""``swarm-des run full | loop-first``: the five-stage missions."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from protocols.reshape.cli import run_flags, shape_arg
+from swarm_des.errors import ConfigError
+from swarm_des.scenario import Scenario, ScenarioEnv, ScenarioRun
+from swarm_des.shapes import Shape, catalogue_names
+
+__all__ = ["FullScenario", "LoopFirstScenario"]
+
+
+def _shape_options(spec: str, robots: int, resample: bool) -> list[Shape]:
+    names = [x.strip() for x in spec.split(",") if x.strip()]
+    if not names:
+        raise ConfigError(f"--shapes: expected catalogue names or CSV paths; got {spec!r}")
+    shapes = [shape_arg(x, robots, resample) for x in names]
+    seen = [s.name for s in shapes]
+    if len(set(seen)) != len(seen):
+        raise ConfigError(f"--shapes: the options must differ; got {', '.join(seen)}")
+    return shapes
+
+
+def mission_colours(labels: set[str]) -> dict[str, str]:
+    """A colour for every state label of a mission (consensus and roles labels carry numbers)."""
+    from analysis.plots_shapes import LOOP_STATE_COLOURS
+
+    out = {}
+    for label in labels:
+        if label in LOOP_STATE_COLOURS:
+            out[label] = LOOP_STATE_COLOURS[label]
+        elif label.startswith(("d", "committed")):
+            out[label] = LOOP_STATE_COLOURS["consensus"]
+        elif label.startswith(("r", "final")):
+            out[label] = LOOP_STATE_COLOURS["roles"]
+    return out
+
+
+class FullScenario(Scenario):
+    """The five stages of demo 1: aggregate, decide the shape, roles, ordered loop, reshape."""
+
+    name = "full"
+    help = "full mission: aggregate, decide the shape, assign roles, form the loop, reshape"
+    mission = "full"
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument(
+            "--shapes",
+            default=",".join(catalogue_names()),
+            help="comma-separated options: catalogue names or CSV files "
+            "(default: the 11 catalogue shapes)",
+        )
+        parser.add_argument(
+            "--seed-fraction",
+            type=float,
+            default=0.1,
+            help="fraction of aggregation seed robots (default 0.1)",
+        )
+        parser.add_argument(
+            "--cycles", type=int, default=1, help="repeat the mission this many times (default 1)"
+        )
+        run_flags(parser, until=3000.0, snapshot=1.0)
+
+    def run(self, args: argparse.Namespace, env: ScenarioEnv) -> ScenarioRun:
+        from protocols.missions.run import mission_config, run_mission
+
+        robots = args.robots if args.robots is not None else 30
+        if robots < 3:
+            raise ConfigError(f"--robots: a loop needs >= 3 robots; got {robots}")
+        if not 0.0 <= args.seed_fraction <= 1.0:
+            raise ConfigError(f"--seed-fraction: must be in [0, 1]; got {args.seed_fraction}")
+        if args.cycles < 1:
+            raise ConfigError(f"--cycles: must be >= 1; got {args.cycles}")
+        shapes = _shape_options(args.shapes, robots, args.resample)
+        snap = args.snapshot_interval
+        if snap is None and env.out is not None:
+            snap = 1.0
+        base = mission_config(robots, shapes)
+        config = env.swarm_config(robots=robots, arena=base.arena, snapshot_interval=snap)
+        out = run_mission(
+            shapes,
+            seed=env.seed,
+            config=config,
+            seed_fraction=args.seed_fraction,
+            until=args.until,
+            progress=env.progress,
+            mission=self.mission,
+            cycles=args.cycles,
+        )
+        m = out.result.metrics
+        summary = {
+            "robots": robots,
+            "seed": env.seed,
+            "mission": self.mission,
+            "completed": out.completed,
+            "shape": out.shape,
+            "options": [s.name for s in shapes],
+            "stage_times": out.stage_times,
+            "final_angle_error": None
+            if out.final_angle_error is None
+            else round(out.final_angle_error, 6),
+            "roles_in_order": out.roles_in_order,
+            "loop_simple": out.simple,
+            "sim_time": out.result.sim_time,
+            "stop_reason": out.result.stop_reason,
+            "messages_sent": m["messages_sent"],
+            "messages_lost": m["messages_lost"],
+            "wall_s": round(out.result.wall_s, 3),
+        }
+        return ScenarioRun(
+            summary=summary,
+            config=config,
+            result=out.result,
+            write_artifacts=_mission_artifacts(out, shapes, config.arena),
+            extra_config={
+                "protocol": {
+                    "mission": self.mission,
+                    "shapes": [s.source for s in shapes],
+                    "seed_fraction": args.seed_fraction,
+                }
+            },
+        )
+
+
+class LoopFirstScenario(FullScenario):
+    """demo 2's order: aggregate into a loop, decide the shape, roles on the loop, reshape."""
+
+    name = "loop-first"
+    help = "loop-first mission: aggregate into a loop, decide, assign roles on it, reshape"
+    mission = "loop-first"
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        super().add_arguments(parser)
+        parser.add_argument(
+            "--loop-roles",
+            choices=("consensus", "wave"),
+            default="consensus",
+            help="consensus: decision and shifted role consensus on the loop (demo 2); "
+            "wave: decision on the sensed network, roles in loop order by one wave",
+        )
+
+    def run(self, args: argparse.Namespace, env: ScenarioEnv) -> ScenarioRun:
+        self.mission = "loop-first" if args.loop_roles == "consensus" else "loop-first-wave"
+        return super().run(args, env)
+
+
+def _mission_artifacts(out: Any, shapes: list[Shape], arena: tuple[float, float]) -> Any:
+    def write(folder: Path) -> None:
+        from analysis.animation import animate_run
+        from analysis.plots_shapes import plot_shape_over_target, save_axes
+
+        snaps = out.result.snapshots
+        if not snaps:
+            return
+        labels = {st for snap in snaps for st in snap.states}
+        animate_run(
+            snaps,
+            folder / "mission.gif",
+            arena=arena,
+            colours=mission_colours(labels),
+            title=f"{out.mission} -> {out.shape}",
+        )
+        if out.shape is not None and out.order:
+            shape = shapes[out.decided]
+            final = np.asarray(snaps[-1].positions)[out.by_role]
+            err = out.final_angle_error
+            ax = plot_shape_over_target(
+                final, shape.scaled(0.52), title=f"{out.shape}: max angle error {err:.3f} rad"
+            )
+            save_axes(ax, folder / "final_shape.png")
+
+    return write

@@ -1,0 +1,568 @@
+"""Missions: the five formation stages chained in one robot, with robot-detected transitions.
+
+A :class:`MissionRobot` runs one stage at a time, each through a :class:`StageContext` that
+namespaces the stage's timers and wraps its messages in a per-stage envelope, so stages that
+share message types (the reliable links and echo waves of consensus and role assignment)
+never read each other's traffic, and a message that arrives for a later stage is kept until
+the robot gets there.
+
+``full`` (demo 1 order)
+    1. ``aggregate``: :class:`~protocols.aggregation.protocol.AggregationProtocol` (network);
+       done when the robot's own held predicate fires (its group size estimate equalled N for the
+       grace period: ``detected_at``).
+    2. ``decide``: :class:`~protocols.consensus.protocol.ConsensusRobot` over the shape
+       options, on the network the robot senses once everyone has stopped; done at its commit.
+    3. ``roles``: :class:`~protocols.roles.protocol.RolesRobot`; done when it learns the
+       assignment is final.
+    4. ``loop``: :class:`~protocols.loop_formation.protocol.LoopFormer` (climbing); done on the
+       wave that ends loop formation.
+    5. ``reshape``: :class:`~protocols.reshape.protocol.LoopReshaper` to the decided shape;
+       done on its ``done`` wave.
+
+``loop-first`` (demo 2 order; the decision is used, not thrown away as in the reference)
+    1. ``aggregate-loop``: :class:`~protocols.aggregation.chain.ChainAggregation` into one
+       loop (its left / right keys become the loop neighbours).
+    2. ``decide-loop``: :class:`~protocols.consensus.loop.LoopRobot` decision making with the two
+       loop neighbours; done at its commit.
+    3. ``order``: a wave from robot 0 gives every robot its loop order
+       (:class:`~protocols.roles.ring.RingRoles`).
+    4. ``roles-loop``: :class:`~protocols.consensus.loop.LoopRobot` shifted role consensus; role
+       = (common offset + order) mod N.
+    5. ``reshape`` as above, to the decided shape.
+
+    ``loop-first-wave`` replaces 2-4 by the network decision and roles straight from the
+    order wave.
+
+Transitions spread like a termination wave: a robot that finishes stage k broadcasts
+``Advance(k + 1, decision)``; a robot still in an earlier stage that hears it (or that hears
+from a robot already further on, which answers with ``Advance``) finishes its stage with the
+information carried (the decision) and follows. This is sound because each stage's own
+completion rule implies that the stage is complete for everyone (aggregation: the grow-only
+size estimate cannot exceed the true size; consensus and roles: echo waves in which every
+robot voted).
+
+Every transition is recorded (``stage_start`` / ``stage_end`` with the robot's time); the
+observer records when each stage's global predicate first held (:mod:`protocols.missions.run`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, make_dataclass, replace
+from typing import Any
+
+from protocols.aggregation.protocol import AggregationParams, AggregationProtocol
+from protocols.base import Protocol
+from protocols.blocks.ring import RingAck
+from protocols.blocks.stage import StageProtocol
+from protocols.consensus.loop import LoopRobot
+from protocols.consensus.protocol import ConsensusParams, ConsensusRobot
+from protocols.loop_formation.protocol import LoopFormationParams, LoopFormer
+from protocols.reshape.protocol import LoopReshaper, ReshapeParams
+from protocols.roles.protocol import RolesParams, RolesRobot
+from protocols.roles.ring import RingRoles
+from swarm_des.robot import RobotContext
+
+__all__ = [
+    "FULL",
+    "LOOP_FIRST",
+    "LOOP_FIRST_WAVE",
+    "Advance",
+    "MissionPlan",
+    "MissionRobot",
+    "StageContext",
+    "cycle_stages",
+]
+
+#: Stage names of the ``full`` mission, in order.
+FULL = ("aggregate", "decide", "roles", "loop", "reshape")
+#: Stage names of the ``loop-first`` mission (demo 2 order), in order: decision making and
+#: role assignment on the loop by its two neighbours (consensus_and_roles 5.1 and 5.2); the
+#: ``order`` wave gives every robot its loop order, which the shifted role consensus needs.
+LOOP_FIRST = ("aggregate-loop", "decide-loop", "order", "roles-loop", "reshape")
+#: The same with the decision on the sensed network and roles straight from the order wave.
+LOOP_FIRST_WAVE = ("aggregate-loop", "decide", "ring-roles", "reshape")
+#: Stages whose end spreads by ``Advance`` (the later ones end with their own loop waves).
+_ADVANCED = frozenset(
+    {"aggregate", "aggregate-loop", "decide", "roles", "decide-loop", "roles-loop"}
+)
+#: Stages that end with a wave around the loop, whose tokens a robot acknowledges even after
+#: it has moved on.
+_WAVE_ENDED = frozenset({"loop", "ring-roles", "order", "reshape"})
+
+
+def cycle_stages(stages: Sequence[str], cycles: int) -> tuple[str, ...]:
+    """The stages repeated ``cycles`` times; cycle k > 1 names them ``NAME@k``.
+
+    Examples
+    --------
+    >>> cycle_stages(("aggregate", "decide"), 2)
+    ('aggregate', 'decide', 'aggregate@2', 'decide@2')
+    """
+    if cycles < 1:
+        raise ValueError(f"cycles: must be >= 1; got {cycles}")
+    return tuple(stages) + tuple(f"{s}@{c}" for c in range(2, cycles + 1) for s in stages)
+
+
+@dataclass(frozen=True, slots=True)
+class Advance:
+    """Stage ``stage`` has begun; ``decision`` is the decided option (-1 before it exists)."""
+
+    stage: int
+    decision: int
+    offset: int = -1  # the loop role consensus's common offset, once committed
+
+
+def _envelope(name: str) -> type:
+    # One envelope class per stage, so the radio's per-kind counters still say which stage
+    # the traffic belongs to.
+    label = "".join(part.capitalize() for part in name.replace("@", "-").split("-"))
+    return make_dataclass(f"{label}Msg", [("msg", Any)], frozen=True, slots=True)
+
+
+@dataclass(frozen=True)
+class MissionPlan:
+    """What every robot is built with: the stages, their parameters, the shape options.
+
+    Attributes
+    ----------
+    stages : tuple of str
+        Stage names in order (:data:`FULL`).
+    targets : tuple of tuple of float
+        For each shape option, the target interior angle of every role.
+    names : tuple of str
+        Shape option names (for records).
+    seeds : frozenset of int
+        Seed robots of aggregation (design parameter, as in the reference).
+    settle : float
+        Seconds a robot stands still after aggregation before sensing its network.
+    """
+
+    targets: tuple[tuple[float, ...], ...]
+    names: tuple[str, ...]
+    seeds: frozenset[int] = frozenset()
+    stages: tuple[str, ...] = FULL
+    aggregation: AggregationParams = field(default_factory=AggregationParams)
+    consensus: ConsensusParams | None = None
+    roles: RolesParams = field(default_factory=RolesParams)
+    loop: LoopFormationParams = field(default_factory=LoopFormationParams)
+    reshape: ReshapeParams = field(default_factory=ReshapeParams)
+    settle: float = 1.0
+
+    def envelopes(self) -> tuple[type, ...]:
+        """The envelope class of every stage."""
+        return _ENVELOPES.setdefault(self.stages, tuple(_envelope(s) for s in self.stages))
+
+
+_ENVELOPES: dict[tuple[str, ...], tuple[type, ...]] = {}
+
+
+class StageContext:
+    """A robot's context as one stage sees it: own timers, own message envelope.
+
+    Everything else is passed through to the robot's real context. Once :meth:`close` is
+    called the stage can no longer move the robot, send, or set timers.
+    """
+
+    __slots__ = ("_ctx", "_wrap", "_prefix", "timers", "links", "active", "acks_only")
+
+    def __init__(self, ctx: RobotContext, index: int, wrap: type) -> None:
+        self._ctx = ctx
+        self._wrap = wrap
+        self._prefix = f"{index}:"
+        self.timers: set[str] = set()
+        self.links: set[int] = set()
+        self.active = True
+        self.acks_only = False
+
+    id = property(lambda self: self._ctx.id)
+    rng = property(lambda self: self._ctx.rng)
+    config = property(lambda self: self._ctx.config)
+    now = property(lambda self: self._ctx.now)
+    period = property(lambda self: self._ctx.period)
+    velocity = property(lambda self: self._ctx.velocity)
+    state = property(lambda self: self._ctx.state)
+
+    def sense(self) -> Any:
+        return self._ctx.sense()
+
+    def sense_walls(self) -> Any:
+        return self._ctx.sense_walls()
+
+    def set_velocity(self, vx: float, vy: float) -> None:
+        if self.active:
+            self._ctx.set_velocity(vx, vy)
+
+    def send(self, to: int, msg: Any) -> bool:
+        if self.active or (self.acks_only and isinstance(msg, RingAck)):
+            return self._ctx.send(to, self._wrap(msg))
+        return False
+
+    def broadcast(self, msg: Any) -> int:
+        return self._ctx.broadcast(self._wrap(msg)) if self.active else 0
+
+    def set_timer(self, name: str, delay: float, data: Any = None) -> Any:
+        if self.active:
+            self.timers.add(name)
+            return self._ctx.set_timer(self._prefix + name, delay, data)
+        return None
+
+    def cancel_timer(self, name: str) -> bool:
+        self.timers.discard(name)
+        return self._ctx.cancel_timer(self._prefix + name)
+
+    def has_timer(self, name: str) -> bool:
+        return self._ctx.has_timer(self._prefix + name)
+
+    def record(self, kind: str, **data: Any) -> None:
+        self._ctx.record(kind, **data)
+
+    def set_state(self, label: str) -> None:
+        if self.active:
+            self._ctx.set_state(label)
+
+    def link(self, other: int) -> None:
+        if self.active:
+            self.links.add(other)
+            self._ctx.link(other)
+
+    def unlink(self, other: int) -> None:
+        self.links.discard(other)
+        self._ctx.unlink(other)
+
+    def pause_ticks(self) -> None:
+        if self.active:
+            self._ctx.pause_ticks()
+
+    def resume_ticks(self) -> None:
+        if self.active:
+            self._ctx.resume_ticks()
+
+    def close(self, *, acks_only: bool = False) -> None:
+        """Cancel the stage's timers, withdraw its links, and cut it off from the robot.
+
+        With ``acks_only`` the stage may still acknowledge wave tokens: a neighbour whose
+        acknowledgement was lost repeats its last token, and must get an answer although
+        this robot has moved on.
+        """
+        self.acks_only = acks_only
+        for name in sorted(self.timers):
+            self._ctx.cancel_timer(self._prefix + name)
+        for j in sorted(self.links):
+            self._ctx.unlink(j)
+        self.timers.clear()
+        self.links.clear()
+        self.active = False
+
+
+class MissionRobot(Protocol):
+    """One robot of a mission.
+
+    Parameters
+    ----------
+    plan : MissionPlan
+    robot : int
+        This robot's id (only to know whether it is an aggregation seed).
+
+    Attributes (observer-readable)
+    ----------
+    index : int
+        Current stage index; ``len(plan.stages)`` once the mission is over.
+    inner : object
+        The current stage's protocol object.
+    decision, role, left, right : int
+        What the robot has learnt so far (-1 = not yet).
+    """
+
+    def __init__(self, plan: MissionPlan, robot: int) -> None:
+        self.plan = plan
+        self.wraps = plan.envelopes()
+        self._stage_of = {w: k for k, w in enumerate(self.wraps)}
+        self.seed_robot = robot in plan.seeds
+        self._id = robot
+        self.index = -1
+        self.inner: Any = None
+        self.sctx: StageContext | None = None
+        self.decision = -1
+        self.role = -1
+        self.order = -1
+        self.offset = -1
+        self.left = self.right = -1
+        self.started = False  # the current stage's on_start has run
+        self.finished = False
+        self.buffer: list[tuple[int, int, Any]] = []
+        self._told: dict[int, float] = {}
+        self.history: list[tuple[str, float, float]] = []  # (stage, start, end)
+        self.prev: tuple[int, Any, StageContext] | None = None  # last wave-ended stage
+        self._began = 0.0
+
+    # -- stage objects --------------------------------------------------------------------
+    @property
+    def stage(self) -> str:
+        """Name of the current stage (``"over"`` at the end); ``NAME@k`` in cycle k > 1."""
+        return self.plan.stages[self.index] if 0 <= self.index < len(self.plan.stages) else "over"
+
+    @property
+    def kind(self) -> str:
+        """The current stage without its cycle suffix."""
+        return self.stage.partition("@")[0]
+
+    def _make(self, name: str) -> Any:
+        p = self.plan
+        if name == "aggregate":
+            return AggregationProtocol(p.aggregation, seed=self.seed_robot)
+        if name == "aggregate-loop":
+            from protocols.aggregation.chain import ChainAggregation
+
+            params = replace(p.aggregation, formation="loop")
+            return ChainAggregation(params, seed=self.seed_robot)
+        if name == "decide-loop":
+            params = p.consensus or ConsensusParams(decisions=max(2, len(p.targets)))
+            return LoopRobot(params, self.left, self.right, 0, roles=False)
+        if name == "order":
+            return StageProtocol(
+                RingRoles(self.left, self.right, self._id == 0, self._got_order, p.reshape.rto)
+            )
+        if name == "roles-loop":
+            params = ConsensusParams(decisions=len(p.targets[0]))
+            return LoopRobot(params, self.left, self.right, self.order, roles=True)
+        if name == "ring-roles":
+            return StageProtocol(
+                RingRoles(self.left, self.right, self._id == 0, self._got_role, p.reshape.rto)
+            )
+        if name == "decide":
+            params = p.consensus or ConsensusParams(decisions=max(2, len(p.targets)))
+            return ConsensusRobot(params)
+        if name == "roles":
+            return RolesRobot(p.roles)
+        if name == "loop":
+            return StageProtocol(
+                LoopFormer(self.role, len(p.targets[0]), p.loop, on_done=self._loop_done)
+            )
+        if name == "reshape":
+            targets = p.targets[max(self.decision, 0)]
+            return StageProtocol(
+                LoopReshaper(
+                    self.left, self.right, self.role, targets, p.reshape, on_done=self._reshape_done
+                )
+            )
+        raise ValueError(f"MissionPlan.stages: unknown stage {name!r}")
+
+    def _complete(self) -> bool:
+        """The current stage's own completion rule (what the robot itself knows)."""
+        name, inner = self.kind, self.inner
+        if name in ("aggregate", "aggregate-loop"):
+            return inner.detected_at is not None
+        if name in ("decide", "decide-loop", "roles-loop"):
+            return inner.committed >= 0
+        if name == "roles":
+            return bool(inner.final)
+        return False  # loop and reshape end through their callbacks
+
+    def _harvest(self, ctx: RobotContext) -> None:
+        """Take what the finished stage taught the robot."""
+        name, inner = self.kind, self.inner
+        if name in ("decide", "decide-loop") and inner.committed >= 0:
+            self.decision = int(inner.committed)
+        elif name == "roles-loop" and inner.committed >= 0:
+            self.offset = int(inner.committed)
+            self.role = int(inner.role)
+        elif name == "roles" and inner.role is not None:
+            self.role = int(inner.role[ctx.id])
+        elif name == "aggregate-loop":
+            self.left, self.right = int(inner.cl), int(inner.cr)
+
+    # -- transitions ----------------------------------------------------------------------
+    def _enter(self, ctx: RobotContext, index: int) -> None:
+        if self.sctx is not None:
+            waves = self.kind in _WAVE_ENDED
+            self.sctx.close(acks_only=waves)
+            self.prev = (self.index, self.inner, self.sctx) if waves else None
+            ctx.set_velocity(0.0, 0.0)
+            self.history.append((self.stage, self._began, ctx.now))
+            ctx.record("stage_end", stage=self.stage, index=self.index)
+        self.index = index
+        self._began = ctx.now
+        self.started = False
+        if index >= len(self.plan.stages):
+            self.finished = True
+            self.inner = self.sctx = None
+            ctx.record("mission_done", decision=self.decision, role=self.role)
+            ctx.pause_ticks()
+            return
+        ctx.record("stage_start", stage=self.stage, index=index, decision=self.decision)
+        if self.kind in ("aggregate", "aggregate-loop"):
+            # a new cycle: the swarm restarts from where it is, knowing nothing yet
+            self.decision = self.role = self.left = self.right = -1
+            self.order = self.offset = -1
+        self.inner = self._make(self.kind)
+        self.sctx = StageContext(ctx, index, self.wraps[index])
+        ctx.resume_ticks()
+        if self.kind in ("aggregate", "aggregate-loop"):
+            # as at the start: a random heading while dormant for a random time
+            self.inner.on_init(self.sctx)
+            lo, hi = ctx.config.dormant
+            ctx.set_timer("mission:wake", float(ctx.rng.uniform(lo, hi)) if hi > lo else lo)
+        elif self.kind in ("decide", "decide-loop", "roles-loop"):
+            # stand still until the whole swarm has stopped, then sense the network once
+            ctx.set_timer("mission:settle", self.plan.settle)
+        else:
+            self._start_inner(ctx)
+
+    def _start_inner(self, ctx: RobotContext) -> None:
+        self.started = True
+        self.inner.on_start(self.sctx)
+        pending = [b for b in self.buffer if b[0] == self.index]
+        self.buffer = [b for b in self.buffer if b[0] > self.index]
+        for _k, sender, msg in pending:
+            self._deliver(ctx, sender, msg)
+        self._check(ctx)
+
+    def _finish_stage(self, ctx: RobotContext) -> None:
+        self._harvest(ctx)
+        nxt = self.index + 1
+        if self.kind in _ADVANCED:
+            ctx.broadcast(Advance(nxt, self.decision, self.offset))
+        self._enter(ctx, nxt)
+
+    def _check(self, ctx: RobotContext) -> None:
+        if self.started and self.inner is not None and self._complete():
+            self._finish_stage(ctx)
+
+    def _loop_done(self, sctx: Any, left: int, right: int) -> None:
+        self.left, self.right = left, right
+        self._pending_ctx_finish = True
+
+    def _reshape_done(self, sctx: Any) -> None:
+        self._pending_ctx_finish = True
+
+    def _got_order(self, sctx: Any, order: int) -> None:
+        self.order = order
+        self._pending_ctx_finish = True
+
+    def _got_role(self, sctx: Any, role: int) -> None:
+        self.role = role
+        self._pending_ctx_finish = True
+
+    _pending_ctx_finish = False
+
+    def _after(self, ctx: RobotContext) -> None:
+        if self._pending_ctx_finish:
+            # the stage's last wave hop must be acknowledged before the stage is closed
+            # (closing cancels its retransmission timer)
+            if self.inner.stage.relay.pending is None:
+                self._pending_ctx_finish = False
+                self._finish_stage(ctx)
+        else:
+            self._check(ctx)
+
+    # -- handlers -------------------------------------------------------------------------
+    def on_init(self, ctx: RobotContext) -> None:
+        self.index = 0
+        ctx.record("stage_start", stage=self.stage, index=0, decision=-1)
+        self.inner = self._make(self.kind)
+        self.sctx = StageContext(ctx, 0, self.wraps[0])
+        init = getattr(self.inner, "on_init", None)
+        if init is not None:
+            init(self.sctx)
+
+    def on_start(self, ctx: RobotContext) -> None:
+        if self.index == 0 and not self.started:
+            self._start_inner(ctx)
+
+    def on_tick(self, ctx: RobotContext) -> None:
+        if self.inner is None or not self.started:
+            return
+        self.inner.on_tick(self.sctx)
+        self._after(ctx)
+
+    def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
+        if name == "mission:settle":
+            if self.kind in ("decide", "decide-loop", "roles-loop") and not self.started:
+                self._start_inner(ctx)
+            return
+        if name == "mission:wake":
+            if self.kind in ("aggregate", "aggregate-loop") and not self.started:
+                self._start_inner(ctx)
+            return
+        head, _, rest = name.partition(":")
+        if self.inner is None or not head.isdigit() or int(head) != self.index:
+            return
+        assert self.sctx is not None
+        self.sctx.timers.discard(rest)
+        if self.started:
+            self.inner.on_timer(self.sctx, rest, data)
+            self._after(ctx)
+
+    def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+        if isinstance(msg, Advance):
+            self._on_advance(ctx, msg)
+            return
+        k = self._stage_of.get(type(msg))
+        if k is None:
+            return
+        if k > self.index or (k == self.index and not self.started):
+            self.buffer.append((k, sender, msg.msg))
+        elif k == self.index:
+            self._deliver(ctx, sender, msg.msg)
+        elif self.prev is not None and k == self.prev[0]:
+            _k, inner, sctx = self.prev
+            inner.on_message(sctx, sender, msg.msg)  # only acknowledges repeated tokens
+        elif k < self._last_advance_stage():
+            self._tell(ctx, sender)
+
+    def _deliver(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+        self.inner.on_message(self.sctx, sender, msg)
+        self._after(ctx)
+
+    def _tell(self, ctx: RobotContext, sender: int) -> None:
+        # a neighbour still in an earlier stage: tell it the swarm has moved on (rate-limited)
+        if self.index > len(self.plan.stages) or ctx.now - self._told.get(sender, -1.0) < 0.5:
+            return
+        self._told[sender] = ctx.now
+        latest = min(self.index, self._last_advance_stage())
+        ctx.send(sender, Advance(latest, self.decision, self.offset))
+
+    def _last_advance_stage(self) -> int:
+        # only the first three transitions travel by Advance; later stages have their own waves
+        stages = self.plan.stages
+        last = max(
+            (k + 1 for k, s in enumerate(stages) if s.partition("@")[0] in _ADVANCED), default=0
+        )
+        return last
+
+    def _on_advance(self, ctx: RobotContext, msg: Advance) -> None:
+        while self.index < msg.stage and not self.finished:
+            if self.kind not in _ADVANCED:
+                return  # loop and reshape transitions come with their own waves
+            if self.kind in ("decide", "decide-loop") and msg.decision >= 0:
+                self.decision = msg.decision
+                self._enter(ctx, self.index + 1)
+                ctx.broadcast(Advance(self.index, self.decision, self.offset))
+                continue
+            if self.kind == "roles-loop" and msg.offset >= 0 and self.order >= 0:
+                self.offset = msg.offset
+                self.role = (msg.offset + self.order) % len(self.plan.targets[0])
+                self._enter(ctx, self.index + 1)
+                ctx.broadcast(Advance(self.index, self.decision, self.offset))
+                continue
+            self._harvest(ctx)
+            if self.kind in ("roles", "roles-loop") and self.role < 0:
+                return  # cannot follow without a role (not expected: views are final)
+            nxt = self.index + 1
+            self._enter(ctx, nxt)
+            ctx.broadcast(Advance(nxt, self.decision, self.offset))
+
+
+def mission_factory(plan: MissionPlan) -> Any:
+    """``factory(robot_id)`` for :class:`~swarm_des.simulation.Simulation`."""
+
+    def factory(i: int) -> MissionRobot:
+        return MissionRobot(plan, i)
+
+    return factory
+
+
+def shape_targets(shapes: Sequence[Any]) -> tuple[tuple[tuple[float, ...], ...], tuple[str, ...]]:
+    """(targets, names) of a MissionPlan from :class:`~swarm_des.shapes.Shape` options."""
+    return (tuple(tuple(float(a) for a in s.angles) for s in shapes), tuple(s.name for s in shapes))

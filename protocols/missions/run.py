@@ -1,0 +1,275 @@
+"""Running a mission: set-up, the observer's global predicates, and the measured outcome."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from protocols.aggregation.run import arena_side, choose_seeds
+from protocols.loop_formation.run import loop_formed
+from protocols.missions.protocol import (
+    FULL,
+    LOOP_FIRST,
+    LOOP_FIRST_WAVE,
+    MissionPlan,
+    MissionRobot,
+    cycle_stages,
+    mission_factory,
+    shape_targets,
+)
+from protocols.rules.loop_measure import angle_errors, loop_cycle, loop_is_simple, roles_in_order
+from swarm_des.config import SwarmConfig
+from swarm_des.shapes import Shape
+from swarm_des.simulation import Simulation
+from swarm_des.trace import RunResult
+
+#: Stage lists of the missions by name.
+_MISSIONS = {"full": FULL, "loop-first": LOOP_FIRST, "loop-first-wave": LOOP_FIRST_WAVE}
+
+__all__ = ["MissionOutcome", "MissionWatch", "mission_config", "run_mission"]
+
+
+def mission_config(
+    robots: int, shapes: Sequence[Shape], spacing: float = 0.52, **overrides: Any
+) -> SwarmConfig:
+    """The demos' arena (side 8 (N/30)^(1/1.3)), grown if a target shape would not fit."""
+    side = arena_side(robots)
+    for s in shapes:
+        pts = s.scaled(spacing)
+        d = pts[:, None, :] - pts[None, :, :]
+        side = max(side, float(np.sqrt((d * d).sum(axis=2).max())) + 3.0)
+    fields: dict[str, Any] = {"robots": robots, "arena": (round(side, 3), round(side, 3))}
+    fields.update(overrides)
+    return SwarmConfig(**fields)
+
+
+class MissionWatch:
+    """Observer (a ``stop_when`` hook): when each stage's global predicate first held.
+
+    It reads the robots' states only to measure; it stops the run when every robot has
+    finished the mission and nothing is left to acknowledge.
+    """
+
+    def __init__(self, plan: MissionPlan) -> None:
+        self.plan = plan
+        self.first: dict[str, float] = {}
+
+    def __call__(self, sim: Simulation) -> bool:
+        robots: list[MissionRobot] = sim.protocols  # type: ignore[assignment]
+        for k, name in enumerate(self.plan.stages):
+            if name not in self.first and self._holds(sim, robots, k, name):
+                self.first[name] = sim.now
+        return all(r.finished for r in robots)
+
+    def _holds(self, sim: Simulation, robots: list[MissionRobot], k: int, name: str) -> bool:
+        # Each stage's global predicate over what every robot holds now, whether it is still
+        # in the stage or already past it; robots not yet in the stage make it false.
+        name = name.partition("@")[0]
+        if name in ("aggregate", "aggregate-loop"):
+            if any(r.index > k for r in robots):
+                return True
+            if any(r.index != k for r in robots):
+                return False
+            gids = {r.inner.gid for r in robots}
+            return len(gids) == 1 and -1 not in gids
+        if any(r.index < k or (r.index == k and not r.started) for r in robots):
+            return False
+        n = len(robots)
+        if name in ("decide", "decide-loop"):
+            return len({_decision(r, k) for r in robots}) == 1
+        if name == "order":
+            return all(r.order >= 0 for r in robots)
+        if name == "roles-loop":
+            return len({_offset(r, k) for r in robots}) == 1
+        if name == "roles":
+            return sorted(_role(r, k, i) for i, r in enumerate(robots)) == list(range(n))
+        if name == "ring-roles":
+            if any(r.role < 0 for r in robots):
+                return False
+            return roles_in_order(
+                loop_cycle([r.right for r in robots], 0), [r.role for r in robots], n
+            )
+        if name == "loop":
+            return loop_formed([_LoopView(r, k) for r in robots], [r.role for r in robots])
+        if name == "reshape":
+            err = _angle_errors(sim, robots, self.plan)
+            return float(err.max()) < self.plan.reshape.threshold
+        return False
+
+
+def _decision(r: MissionRobot, k: int) -> int:
+    return int(r.inner.decision) if r.index == k else r.decision
+
+
+def _offset(r: MissionRobot, k: int) -> int:
+    if r.index == k:
+        return (int(r.inner.decision) - r.order) % len(r.plan.targets[0])
+    return r.offset
+
+
+def _role(r: MissionRobot, k: int, i: int) -> int:
+    return int(r.inner.role[i]) if r.index == k else r.role
+
+
+class _LoopView:
+    """A robot's loop state for :func:`loop_formed`, in the loop stage or past it."""
+
+    def __init__(self, r: MissionRobot, k: int) -> None:
+        if r.index == k:
+            st = r.inner.stage
+            self.state, self.left, self.right = st.state, st.left, st.right
+        else:
+            self.state, self.left, self.right = "done", r.left, r.right
+
+
+def _angle_errors(sim: Simulation, robots: list[MissionRobot], plan: MissionPlan) -> np.ndarray:
+    targets = np.array([plan.targets[max(r.decision, 0)][r.role] for r in robots])
+    return angle_errors(
+        sim.world.positions(sim.now), [r.left for r in robots], [r.right for r in robots], targets
+    )
+
+
+@dataclass
+class MissionOutcome:
+    """What a mission achieved (observer measurements) and its records."""
+
+    completed: bool
+    shape: str | None
+    decided: int
+    final_angle_error: float | None
+    roles_in_order: bool
+    simple: bool
+    stage_times: dict[str, dict[str, float | None]]
+    result: RunResult
+    order: list[int] = field(default_factory=list)
+    by_role: list[int] = field(default_factory=list)  # by_role[k]: the robot of role k
+    mission: str = "full"
+
+
+def run_mission(
+    shapes: Sequence[Shape],
+    *,
+    seed: int = 0,
+    config: SwarmConfig | None = None,
+    plan: MissionPlan | None = None,
+    seed_fraction: float = 0.1,
+    until: float = 3000.0,
+    progress: Callable[[float, float], None] | None = None,
+    mission: str = "full",
+    observers: Sequence[Any] = (),
+    cycles: int = 1,
+) -> MissionOutcome:
+    """Run the ``full`` mission with the given shape options (all of ``N`` nodes).
+
+    Parameters
+    ----------
+    shapes : sequence of Shape
+        The options the swarm decides among; ``shapes[0].n`` is the number of robots.
+    seed : int
+    config : SwarmConfig, optional
+        Default: :func:`mission_config`.
+    plan : MissionPlan, optional
+        Default: the stages of :data:`~protocols.missions.protocol.FULL` with default parameters.
+    seed_fraction : float
+        Fraction of aggregation seed robots (the reference's 10 %).
+    until : float
+        Simulated-time cap.
+    mission : {"full", "loop-first", "loop-first-wave"}
+        Which stages (when ``plan`` is not given).
+    observers : sequence of Observer
+        Extra observers of the run (e.g. a benchmark's wall clock).
+    cycles : int
+        Repeat the mission this many times, each from where the last one ended.
+    """
+    n = shapes[0].n
+    if config is None:
+        config = mission_config(n, shapes)
+    if plan is None:
+        targets, names = shape_targets(shapes)
+        plan = MissionPlan(
+            targets=targets,
+            names=names,
+            stages=cycle_stages(_MISSIONS[mission], cycles),
+            seeds=choose_seeds(n, seed_fraction, seed),
+        )
+    sim = Simulation(config, mission_factory(plan), seed=seed, observers=observers)
+    watch = MissionWatch(plan)
+    result = sim.run(until=until, stop_when=watch, progress=progress)
+    return summarise(sim, plan, watch, result, mission)
+
+
+def summarise(
+    sim: Simulation,
+    plan: MissionPlan,
+    watch: MissionWatch,
+    result: RunResult,
+    mission: str = "full",
+) -> MissionOutcome:
+    """Measure the end state and collect the stage times from the trace."""
+    robots: list[MissionRobot] = sim.protocols  # type: ignore[assignment]
+    n = len(robots)
+    finished = all(r.finished for r in robots)
+    decisions = {r.decision for r in robots}
+    decided = decisions.pop() if len(decisions) == 1 else -1
+    err: float | None = None
+    in_order = simple = False
+    order: list[int] = []
+    if all(r.left >= 0 and r.right >= 0 and r.role >= 0 for r in robots):
+        right = [r.right for r in robots]
+        order = loop_cycle(right, 0)
+        in_order = roles_in_order(order, [r.role for r in robots], n)
+        pos = sim.world.positions(sim.now)
+        simple = loop_is_simple(pos, order)
+        if decided >= 0:
+            err = float(_angle_errors(sim, robots, plan).max())
+    completed = bool(
+        finished
+        and decided >= 0
+        and in_order
+        and simple
+        and err is not None
+        and err < plan.reshape.threshold
+    )
+    return MissionOutcome(
+        completed=completed,
+        shape=plan.names[decided] if decided >= 0 else None,
+        decided=decided,
+        final_angle_error=err,
+        roles_in_order=in_order,
+        simple=simple,
+        stage_times=stage_times(result, plan, watch),
+        result=result,
+        order=order,
+        by_role=sorted(range(n), key=lambda i: robots[i].role) if in_order else [],
+        mission=mission,
+    )
+
+
+def stage_times(
+    result: RunResult, plan: MissionPlan, watch: MissionWatch
+) -> dict[str, dict[str, float | None]]:
+    """Per stage: first start, first and last robot detection (end), observer's first hold."""
+    starts: dict[str, list[float]] = {s: [] for s in plan.stages}
+    ends: dict[str, list[float]] = {s: [] for s in plan.stages}
+    for e in result.trace:
+        if e.kind == "stage_start":
+            starts[str(e.get("stage"))].append(e.time)
+        elif e.kind == "stage_end":
+            ends[str(e.get("stage"))].append(e.time)
+    out: dict[str, dict[str, float | None]] = {}
+    for s in plan.stages:
+        out[s] = {
+            "start": min(starts[s]) if starts[s] else None,
+            "observer_done": watch.first.get(s),
+            "first_detected": min(ends[s]) if ends[s] else None,
+            "end": max(ends[s]) if ends[s] else None,
+        }
+    return out
+
+
+def _round(x: float | None) -> float | None:
+    return None if x is None or math.isnan(x) else round(x, 3)

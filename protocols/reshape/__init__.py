@@ -1,0 +1,1 @@
+"""Loop reshaping: the ordered loop deforms to the chosen shape."""

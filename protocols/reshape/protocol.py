@@ -1,0 +1,329 @@
+"""Loop reshaping (spec sections 3.5 and 8, demo_2 S3): steer a closed loop to a target shape.
+
+Every loop robot knows its left and right neighbours (ids), its role and the target shape's
+interior angles (design knowledge: the shape catalogue). Each control tick it senses its two
+neighbours' relative positions and moves along the proportional SMA feedback
+(:func:`protocols.rules.loop_geometry.sma_feedback`), ``v = gain * fb`` (0.5 = the reference's
+0.05 per 0.1 s), capped at the robot's speed.
+
+Phases, all switched by waves around the loop (:mod:`protocols.blocks.ring`) started by the robot
+holding role 0:
+
+1. ``stretch`` (optional; demo_2's guard against tangles): every robot steers to the circle
+   angle pi - 2*pi/N. A wave gathers the largest error seen by any robot since the previous
+   wave; once it is below ``stretch_tolerance * (pi - 2*pi/N)`` the next wave announces
+   ``reshape``.
+2. ``reshape``: every robot steers to its role's target angle. Once a wave reports that
+   every robot's error stayed below ``detect`` since its previous visit, the next wave
+   announces ``done``.
+3. ``done``: on the ``done`` token each robot stops, records ``reshape_done`` and pauses
+   its ticks.
+
+The gathered error is the *maximum since the last visit*, not a single sample, so a robot
+that moved out of tolerance between two waves is never missed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from protocols.blocks.ring import RingAck, RingRelay, RingToken
+from protocols.blocks.stage import StageProtocol
+from protocols.rules.loop_geometry import circle_angle, seek_remembered, sma_feedback, wrap
+from swarm_des.robot import RobotContext
+
+__all__ = ["LoopReshaper", "ReshapeParams", "ReshapeProtocol", "PHASES"]
+
+#: Phases in order; a wave of a later phase switches every robot it reaches.
+PHASES = ("stretch", "reshape", "done")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReshapeParams:
+    """Parameters of loop reshaping.
+
+    The reference (spec section 1.1) uses k_lin 1.0, k_bend 0.8 and ``c / T`` = 0.5, with
+    global positions. Here a robot senses its neighbours only within 0.65, and with the
+    reference constants the sides stretch to 0.87 while a circle folds into K or a hand, so
+    the defaults are stiffer springs, a side guard and a higher gain; in lock-step trials
+    (11 shapes x 4 random loops, N=30) they kept every side below 0.63 and converged in a
+    median of 27 s (max 51 s) of simulated time.
+
+    Attributes
+    ----------
+    spacing : float
+        Desired side D (0.52).
+    gain : float
+        Velocity per unit of feedback (the reference's ``c / T`` is 0.5).
+    k_lin, k_bend : float
+        SMA spring constants (reference 1.0, 0.8).
+    guard : (float, float) or None
+        Side guard of :func:`protocols.rules.loop_geometry.sma_feedback` (None: off).
+    threshold : float
+        The stage's goal: largest angle error below this (0.1 rad).
+    detect : float
+        Error below which robots declare the goal reached; below ``threshold`` so that the
+        small motion while the ``done`` wave travels cannot push an angle over it.
+    stretch : bool
+        Run the stretch phase first.
+    stretch_tolerance : float
+        Stretch ends when every error to the circle angle is below this fraction of it.
+    wave_gap : float
+        Pause of the initiator between two waves (seconds).
+    rto : float
+        Retransmission time-out of one wave hop (seconds).
+    wall_gain, wall_margin : float
+        Robots closer to a wall than ``wall_margin`` are pushed off it with this gain (0:
+        off), so that the walls do not hold a loop formed in a corner. The margin is small:
+        a strong push over a wide band would squeeze the loop instead.
+    side_tolerance : float
+        The stage also waits until every side is within this fraction of the spacing (0:
+        angles only, as the reference), so the shape has its size as well as its angles.
+    """
+
+    spacing: float = 0.52
+    gain: float = 1.5
+    k_lin: float = 3.0
+    k_bend: float = 1.6
+    guard: tuple[float, float] | None = (0.55, 0.62)
+    threshold: float = 0.1
+    detect: float = 0.08
+    stretch: bool = True
+    stretch_tolerance: float = 0.1
+    wave_gap: float = 0.25
+    rto: float = 0.1
+    wall_gain: float = 2.0
+    wall_margin: float = 0.25
+    side_tolerance: float = 0.1
+
+
+class LoopReshaper:
+    """One robot's reshaping stage; usable alone or inside a mission.
+
+    Parameters
+    ----------
+    left, right : int
+        Ids of the loop neighbours.
+    role : int
+        This robot's role (its node of the target shape).
+    targets : sequence of float
+        The target interior angle of every role.
+    params : ReshapeParams
+    on_done : callable, optional
+        ``on_done(ctx)`` when this robot has learnt that reshaping is over (after it
+        stopped); a mission starts its next stage here.
+    channel : str
+        Wave channel name (distinct per stage in a mission).
+    """
+
+    def __init__(
+        self,
+        left: int,
+        right: int,
+        role: int,
+        targets: Sequence[float],
+        params: ReshapeParams | None = None,
+        *,
+        on_done: Callable[[RobotContext], None] | None = None,
+        channel: str = "reshape",
+    ) -> None:
+        self.left, self.right, self.role = left, right, role
+        self.targets = tuple(float(t) for t in targets)
+        self.n = len(self.targets)
+        self.params = params or ReshapeParams()
+        self.on_done = on_done
+        self.relay = RingRelay(channel, self.params.rto)
+        self.phase = "stretch" if self.params.stretch else "reshape"
+        self.error = math.inf
+        self.window: float | None = None  # largest error since the last wave visit
+        self.angle = math.nan
+        self._last = ((0.0, 0.0), (0.0, 0.0))
+        self._wave_due = False
+        self.initiator = role == 0
+
+    # -- the stage's own state ------------------------------------------------------------
+    @property
+    def target(self) -> float:
+        """The angle this robot steers to in the current phase."""
+        if self.phase == "stretch":
+            return circle_angle(self.n)
+        return self.targets[self.role]
+
+    @property
+    def finished(self) -> bool:
+        """Whether this robot has stopped."""
+        return self.phase == "done"
+
+    def _phase_tolerance(self, phase: str) -> float:
+        if phase == "stretch":
+            return self.params.stretch_tolerance * circle_angle(self.n)
+        return self.params.detect
+
+    # -- handlers -------------------------------------------------------------------------
+    def start(self, ctx: RobotContext) -> None:
+        """Begin reshaping: the initiator schedules the first wave."""
+        ctx.set_state(f"reshape:{self.phase}")
+        ctx.link(self.left)
+        ctx.link(self.right)
+        if self.initiator:
+            ctx.set_timer("reshape:wave", self.params.wave_gap)
+
+    def tick(self, ctx: RobotContext) -> None:
+        """Sense both neighbours and move along the SMA feedback."""
+        if self.phase == "done":
+            return
+        rel_l = rel_r = None
+        for nb in ctx.sense():
+            if nb.id == self.left:
+                rel_l = (nb.dx, nb.dy)
+            elif nb.id == self.right:
+                rel_r = (nb.dx, nb.dy)
+        if rel_l is None or rel_r is None:
+            self._lost(ctx, rel_l, rel_r)
+            return
+        # remember the midpoints: a lost neighbour (sensing is symmetric) heads for the same
+        # point, so the two meet again
+        self._last = ((0.5 * rel_l[0], 0.5 * rel_l[1]), (0.5 * rel_r[0], 0.5 * rel_r[1]))
+        p = self.params
+        fb = sma_feedback(*rel_l, *rel_r, self.target, p.spacing, p.k_lin, p.k_bend, p.guard)
+        self.angle = fb.angle
+        self.error = abs(wrap(fb.angle - self.target))
+        gauge = self.error
+        if self.phase == "reshape" and p.side_tolerance > 0:
+            # the sides count too, scaled so that side_tolerance weighs like detect
+            side = max(abs(math.hypot(*rel_l) - p.spacing), abs(math.hypot(*rel_r) - p.spacing))
+            gauge = max(gauge, p.detect * side / (p.side_tolerance * p.spacing))
+        self.window = gauge if self.window is None else max(self.window, gauge)
+        fx, fy = fb.fx, fb.fy
+        if p.wall_gain:
+            # walls would squeeze a loop formed in a corner; push it off them instead
+            for wall in ctx.sense_walls():
+                if wall.dist < p.wall_margin:
+                    push = p.wall_gain * (p.wall_margin - wall.dist)
+                    fx, fy = fx + push * wall.nx, fy + push * wall.ny
+        ctx.set_velocity(p.gain * fx, p.gain * fy)
+
+    def _lost(self, ctx: RobotContext, rel_l: Any, rel_r: Any) -> None:
+        # A neighbour out of sensing range: go to the midpoint last shared with it (dead
+        # reckoning)
+        # and count the robot as unconverged, so that no wave can end the stage meanwhile.
+        self.error = math.inf
+        self.window = math.inf
+        last_l, last_r = self._last
+        if rel_l is None:
+            vx, vy, *last_l = seek_remembered(*last_l, ctx.config.speed, ctx.config.control_period)
+        else:
+            vx, vy, *last_r = seek_remembered(*last_r, ctx.config.speed, ctx.config.control_period)
+        self._last = (tuple(last_l), tuple(last_r))
+        ctx.set_velocity(vx, vy)
+
+    def message(self, ctx: RobotContext, sender: int, msg: Any) -> bool:
+        """Handle a wave token or ack; return whether the message belonged to this stage."""
+        if not isinstance(msg, RingToken | RingAck) or msg.channel != self.relay.channel:
+            return False
+        token = self.relay.receive(ctx, sender, msg)
+        if token is None:
+            return True
+        if token.origin == ctx.id:
+            self._wave_back(ctx, token)
+        else:
+            self._visit(ctx, token)
+        return True
+
+    def timer(self, ctx: RobotContext, name: str, data: Any) -> bool:
+        """Handle this stage's timers; return whether ``name`` was one of them."""
+        if name == self.relay.timer_name:
+            self.relay.retransmit(ctx, self.right)
+            return True
+        if name == "reshape:wave":
+            self._start_wave(ctx)
+            return True
+        return False
+
+    # -- waves ----------------------------------------------------------------------------
+    def _fold(self) -> float:
+        value = math.inf if self.window is None else self.window
+        self.window = None if math.isinf(self.error) else self.error
+        return value
+
+    def _switch(self, ctx: RobotContext, phase: str) -> None:
+        if PHASES.index(phase) <= PHASES.index(self.phase):
+            return
+        self.phase = phase
+        self.window = None
+        ctx.set_state(f"reshape:{phase}")
+        ctx.record("reshape_phase", phase=phase, role=self.role)
+        if phase == "done":
+            ctx.set_velocity(0.0, 0.0)
+            ctx.record("reshape_done", role=self.role, error=self.error)
+
+    def _visit(self, ctx: RobotContext, token: RingToken) -> None:
+        self._switch(ctx, token.kind)
+        value = max(token.value, self._fold())
+        # The initiator does not wait for its done wave (it has stopped, and in a mission
+        # moved on), so that wave ends at the initiator's left neighbour.
+        if not (token.kind == "done" and self.right == token.origin):
+            self.relay.forward(
+                ctx,
+                self.right,
+                RingToken(
+                    token.channel,
+                    token.origin,
+                    token.wave,
+                    token.kind,
+                    token.hops,
+                    value,
+                    token.ok,
+                ),
+            )
+        if self.phase == "done":
+            self._finish(ctx)
+
+    def _start_wave(self, ctx: RobotContext) -> None:
+        self.relay.start(ctx, self.right, self.phase, self._fold())
+
+    def _wave_back(self, ctx: RobotContext, token: RingToken) -> None:
+        if token.kind == "done":
+            return
+        if token.kind != self.phase:  # pragma: no cover - only the initiator switches phases
+            return
+        value = max(token.value, self._fold())  # the initiator's own window since the start
+        if value < self._phase_tolerance(token.kind):
+            nxt = PHASES[PHASES.index(token.kind) + 1]
+            ctx.record("reshape_detected", phase=token.kind, value=value, hops=token.hops)
+            self._switch(ctx, nxt)
+            self.relay.start(ctx, self.right, nxt, 0.0)
+            if nxt == "done":
+                self._finish(ctx)
+                return
+        ctx.set_timer("reshape:wave", self.params.wave_gap)
+
+    def _finish(self, ctx: RobotContext) -> None:
+        if self.on_done is not None:
+            self.on_done(ctx)
+
+
+class ReshapeProtocol(StageProtocol):
+    """Reshaping as a whole protocol (the ``reshape`` scenario): loop given at start.
+
+    Parameters
+    ----------
+    left, right, role, targets, params
+        As :class:`LoopReshaper`.
+    """
+
+    def __init__(
+        self,
+        left: int,
+        right: int,
+        role: int,
+        targets: Sequence[float],
+        params: ReshapeParams | None = None,
+    ) -> None:
+        self.stage = LoopReshaper(left, right, role, targets, params, on_done=self._done)
+
+    def _done(self, ctx: RobotContext) -> None:
+        ctx.pause_ticks()

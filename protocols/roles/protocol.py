@@ -1,0 +1,641 @@
+"""One-to-one role assignment by claims, relay and conflict resolution (spec 3.8).
+
+Every robot claims its favourite role and tells everyone by relayed ``Claim`` messages
+(per-source sequence numbers: the latest claim wins, duplicates and stale copies are
+dropped). A robot that learns of a better claim on its own role, by ``(value, id)`` so that
+exactly one of two claimants yields, moves to its best role not claimed in its view.
+
+Default design (robust):
+
+* **Gradients learned by messages**: a copy carries the sender's hop count from the
+  source. A robot relays a new claim only to neighbours not known to be at most as far
+  from the source as itself; after the first flood this is the reference's BFS relay.
+  Claims to relay are collected for ``batch`` seconds and flushed as one batch per
+  neighbour; the gradient test is made at the flush, with all that was learned meanwhile.
+* **Neighbour elimination**: digests also carry the sender's neighbours, so a robot knows
+  which of its own neighbours hear a given neighbour. A flush of ``j`` reaches all of
+  ``j``'s neighbours at once, so a claim accepted from ``j`` is not relayed to those, and a
+  copy from ``j`` of a claim we hold already strikes it from their relay queues.
+* **State-based CHECK** after every merge, not only on the incoming claim (the entries
+  that just changed are the only ones that can beat us: see :meth:`RolesRobot._check`).
+* **Anti-entropy**: every ``gossip`` control periods a robot broadcasts the sequence
+  numbers it holds; a neighbour that has held newer entries for ``settle`` seconds sends
+  them back (younger ones are most likely still on their way by relay). Lost claims are
+  repaired.
+* **Finality**: robot 0, once its view is a full permutation that has not changed for a
+  while (longer the farther the farthest robot is), starts an echo wave carrying a digest
+  of its view (roles and sequence numbers). A robot votes yes iff its own view is a
+  permutation with that digest. All yes means every view was the same permutation and
+  nobody held a newer claim, so it can never change: the root floods ``Final`` and robots
+  act on their roles.
+
+A claim is made once, as an immutable :data:`Entry`: views and relayed copies share it.
+The periodic work runs on timers rather than on the control tick: a robot gossips every
+few periods, and only the root, a robot with unacknowledged wave frames, or one spreading
+finality needs anything done every period.
+
+``RolesParams(reference=True)`` is the reference-faithful relay: gradient relay, no
+retransmission, ``>=`` test on the incoming claim only, and a sticky local ``done`` flag.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass
+from operator import itemgetter
+from typing import Any
+
+import numpy as np
+
+from protocols import rules
+from protocols.base import Protocol
+from protocols.blocks.echo_wave import EchoWave
+from protocols.blocks.reliable import ReliableLinks
+from protocols.blocks.silence import SilenceWatch
+from swarm_des.robot import RobotContext
+
+__all__ = ["Claim", "ClaimBatch", "Final", "RolesParams", "RolesRobot", "SeqDigest"]
+
+_Split = tuple[tuple[int, ...], tuple[int, ...]]
+
+
+@dataclass(frozen=True)
+class RolesParams:
+    """Parameters of the role assignment (all robots share them).
+
+    Attributes
+    ----------
+    reference : bool
+        Reference-faithful relay (no retransmission, ``>=``, sticky done; fails under loss).
+    relay : {"gradient", "flood"}
+        Relay along learned gradients, or to every neighbour but the sender.
+    gossip : int
+        Anti-entropy period in control periods (0 = no digests).
+    batch : float
+        Claims to relay are collected for this long and sent as one batch per neighbour
+        (0 = one message per claim, as the reference).
+    quiet : float
+        The root's view must be unchanged for this long before a finality wave...
+    quiet_hop : float
+        ... and for this long per hop of the root's eccentricity (its largest hop count to
+        a source, learned from the copies): a claim made far away reaches the root about
+        that much later, and a wave that starts before every view settled fails, which
+        costs a whole round trip and ``wave_backoff``.
+    rto : float
+        Retransmission time-out of the wave's reliable links.
+    wave_backoff : float
+        Wait this long after a failed wave.
+    root : int
+        The robot that starts finality waves.
+    silence : float
+        A neighbour silent this long (seconds; digests come every ``gossip`` periods) is
+        presumed crashed (:class:`protocols.blocks.silence.SilenceWatch`): no more relays to it,
+        and a finality wave waiting for it fails and is retried without it. 0 = never.
+    settle : float
+        An anti-entropy answer offers only entries held at least this long (seconds):
+        while a claim is younger, the neighbour that lacks it most likely has a relayed
+        copy on its way (a flush waits ``batch``, and the digest and the copy each take
+        up to a radio latency), so answering would only duplicate it.
+    """
+
+    reference: bool = False
+    relay: str = "gradient"
+    gossip: int = 4
+    batch: float = 0.01
+    quiet: float = 0.1
+    quiet_hop: float = 0.01
+    rto: float = 0.06
+    wave_backoff: float = 0.2
+    root: int = 0
+    silence: float = 3.0
+    settle: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.relay not in ("gradient", "flood"):
+            raise ValueError(f"relay: must be 'gradient' or 'flood', got {self.relay!r}")
+
+
+#: One entry of a view, and of a batch: ``(source, seq, role, value)``, robot ``source``
+#: holds ``role`` with preference ``value`` (its ``seq``-th claim). The claimant makes the
+#: tuple once; views and relayed copies share it by reference, as it never changes.
+Entry = tuple[int, int, int, float]
+
+#: The view's entry of a source not heard of yet (only its sequence number and role count).
+_UNKNOWN: Entry = (-1, -1, -1, 0.0)
+
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+@dataclass(frozen=True, slots=True)
+class Claim:
+    """Robot ``source`` holds ``role`` with preference ``value`` (its ``seq``-th claim);
+    ``hops`` is the sender's distance from the source."""
+
+    source: int
+    role: int
+    value: float
+    seq: int
+    hops: int
+
+
+@dataclass(frozen=True, slots=True)
+class ClaimBatch:
+    """Several entries at once (relayed claims, or an anti-entropy answer), in ascending
+    source order: ``entries[i]`` is an :data:`Entry` and ``hops[i]`` the sender's distance
+    from its source. Batches are short (about ten entries), so they are merged entry by
+    entry in plain Python.
+
+    ``answer`` marks an anti-entropy answer, sent to the one robot whose digest asked for
+    it; a relay batch is part of a flush that reached all the sender's neighbours."""
+
+    entries: tuple[Entry, ...]
+    hops: tuple[int, ...]
+    answer: bool = False
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    @property
+    def sources(self) -> tuple[int, ...]:
+        """The sources of the entries."""
+        return tuple(e[0] for e in self.entries)
+
+
+@dataclass(frozen=True, slots=True)
+class SeqDigest:
+    """The sequence number the sender holds for every source (-1 = none), as the immutable
+    bytes of an int64 array, and the sender's neighbours (whom its relays reach)."""
+
+    data: bytes
+    neighbours: tuple[int, ...] = ()
+
+    def seqs(self) -> np.ndarray:
+        """The sequence numbers as an array."""
+        return np.frombuffer(self.data, dtype=np.int64)
+
+
+@dataclass(frozen=True, slots=True)
+class Final:
+    """Finality wave ``k`` succeeded: every view is the same permutation for good."""
+
+    k: int
+
+
+class RolesRobot(Protocol):
+    """One robot of the role assignment.
+
+    Parameters
+    ----------
+    params : RolesParams
+    preferences : array_like, optional
+        ``pref[r]`` for every role (default: uniform draws from the robot's stream).
+
+    Attributes
+    ----------
+    role : numpy.ndarray
+        The robot's view: role of every robot (-1 unknown); ``role[id]`` is its own.
+    seq : numpy.ndarray
+        The sequence number of every robot's claim in the view (-1 unknown).
+    final : bool
+        Whether the robot knows the assignment is final.
+    final_time : float
+    yields : int
+
+    Notes
+    -----
+    The view is a list of :data:`Entry` tuples, one per source, which the per-entry merges
+    read and replace (a batch holds a few entries, where numpy's per-call cost dominates).
+    ``seq`` mirrors their sequence numbers as the numpy array that digests and anti-entropy
+    compare whole; ``role`` is built from the view when asked for.
+
+    Relay queues are per neighbour. An entry accepted from ``j`` is queued only for the
+    neighbours that do not hear ``j``; a copy of an entry we already hold, relayed by ``j``,
+    removes it from the queues of the neighbours that hear ``j`` (they have it, or have it
+    on its way, from ``j``'s flush).
+    """
+
+    def __init__(self, params: RolesParams, preferences: Any = None) -> None:
+        self.params = params
+        self.pref = None if preferences is None else np.asarray(preferences, dtype=float)
+        self.neighbours: tuple[int, ...] = ()
+        self.me = -1
+        self.yields = 0
+        self.final = False
+        self.final_time = math.nan
+        self.done = False  # the reference's sticky local flag
+        self._changed_at = 0.0
+        self._next_wave = 0.0
+        self._heard_final: set[int] = set()
+        self._period = 0.0  # the control period, and the digests' (set at start)
+        self._gossip_every = 0.0
+        self._view: list[Entry] = []
+        self._role_array: np.ndarray | None = None  # ``role``, until the view changes
+        self._seq_bytes: bytes | None = None  # ``seq`` as in our digests, until it changes
+        self._their_nbs: dict[int, tuple[int, ...]] = {}  # from digests
+        # per sender: (our neighbours that do not hear it, those that do), for its relay
+        # batches and for its anti-entropy answers
+        self._splits: tuple[dict[int, _Split], dict[int, _Split]] = ({}, {})
+        self.silence = SilenceWatch(0.0 if params.reference else params.silence)
+        self.links = ReliableLinks(params.rto)
+        self.wave = EchoWave(self.links, self._vote, self._decide)
+
+    # -- set-up -------------------------------------------------------------------------
+    def on_start(self, ctx: RobotContext) -> None:
+        n, me = ctx.config.robots, ctx.id
+        self.me = me
+        rc = ctx.config.comm_range
+        self.neighbours = tuple(nb.id for nb in ctx.sense() if nb.dist <= rc)
+        self.wave.neighbours = self.neighbours
+        if self.pref is None:
+            self.pref = ctx.rng.random(n)
+        self._view = [_UNKNOWN] * n
+        self.seq = np.full(n, -1, dtype=np.int64)
+        self._count = [0] * n  # claimants of every role in the view
+        self._ones = 0  # roles with exactly one claimant (n: the view is a permutation)
+        self._dist = [n + 1] * n  # our hops from every source, learned from copies
+        self._dist[me] = 0
+        self._nb_dist = {k: [n + 1] * n for k in self.neighbours}
+        self._no_dist = [-1] * n  # the hop counts of a non-neighbour: never lowered, unused
+        self._pending = {k: set() for k in self.neighbours}  # relay queue per neighbour
+        self._held_since = [0.0] * n  # when the view's entry of every source was accepted
+        r0 = int(np.argmax(self.pref))
+        self._set_entry((me, 0, r0, float(self.pref[r0])), ctx.now)
+        ctx.set_state(f"r{r0}")
+        self._announce(ctx)
+        # The periodic work runs on timers, at the pace each part needs: a digest every
+        # ``gossip`` periods, the root's checks and the wave's retransmissions every period
+        # while they have something to do. The reference has no periodic behaviour at all.
+        ctx.pause_ticks()
+        if not self.params.reference:
+            self._gossip(ctx)  # tells the neighbours whom our relays reach, from the start
+            self._period = ctx.config.control_period
+            self._gossip_every = max(self.params.gossip, 1) * self._period
+            # a phase of its own for every robot (the golden ratio spreads ids evenly)
+            ctx.set_timer("gossip", self._gossip_every * (1.0 - me * _GOLDEN % 1.0))
+            self._arm_pulse(ctx)
+
+    @property
+    def role(self) -> np.ndarray:
+        """The role of every robot in the view (-1 unknown), as an array."""
+        if self._role_array is None:
+            self._role_array = np.array([e[2] for e in self._view], dtype=np.int64)
+        return self._role_array
+
+    def _set_entry(self, entry: Entry, now: float) -> None:
+        """Put ``entry`` in the view (the slow path of :meth:`_merge`, which inlines it)."""
+        s, q, r = entry[0], entry[1], entry[2]
+        count = self._count
+        old = self._view[s][2]
+        if old >= 0:
+            c = count[old]
+            count[old] = c - 1
+            self._ones += (c == 2) - (c == 1)
+        self._view[s] = entry
+        self.seq[s] = q
+        self._held_since[s] = now
+        self._role_array = self._seq_bytes = None
+        c = count[r]
+        count[r] = c + 1
+        self._ones += (c == 0) - (c == 1)
+
+    def _announce(self, ctx: RobotContext) -> None:
+        if self.params.batch <= 0 or self.params.reference:
+            for k in self.neighbours:
+                ctx.send(k, self._claim(self.me))
+            return
+        for k in self.neighbours:
+            self._pending[k].add(self.me)
+        self._arm_flush(ctx)
+
+    def _arm_flush(self, ctx: RobotContext) -> None:
+        if not ctx.has_timer("flush"):
+            ctx.set_timer("flush", self.params.batch)
+
+    def _claim(self, s: int) -> Claim:
+        _, q, r, v = self._view[s]
+        return Claim(s, r, v, q, self._dist[s])
+
+    def _batch(self, srcs: list[int], answer: bool = False) -> ClaimBatch:
+        if len(srcs) == 1:
+            s = srcs[0]
+            return ClaimBatch((self._view[s],), (self._dist[s],), answer)
+        pick = itemgetter(*srcs)  # one C call per column
+        return ClaimBatch(pick(self._view), pick(self._dist), answer)
+
+    def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
+        if name == "flush":
+            self._flush(ctx)
+        elif name == "gossip":
+            self._on_gossip(ctx)
+        elif name == "pulse":
+            self._on_pulse(ctx)
+
+    def _flush(self, ctx: RobotContext) -> None:
+        """Send every neighbour the batch collected for it."""
+        gradient = self.params.relay == "gradient"
+        dist = self._dist
+        for k in self.neighbours:
+            queue = self._pending[k]
+            if not queue:
+                continue
+            if gradient:
+                # what we learned while waiting may show k is no farther from a source than
+                # us (never for our own claim: k's hops from us are at least 1)
+                nd = self._nb_dist[k]
+                srcs = sorted([s for s in queue if nd[s] > dist[s]])
+            else:
+                srcs = sorted(queue)
+            queue.clear()
+            if srcs:
+                ctx.send(k, self._batch(srcs))
+
+    def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+        now = ctx.now
+        if self.silence.heard(sender, now):
+            self._set_neighbours(tuple(sorted((*self.neighbours, sender))))
+            if self.wave.active:
+                self.wave.ok = False  # it may have missed this wave: vote it down
+            ctx.record("readmitted", neighbour=sender)
+        if isinstance(msg, ClaimBatch):
+            accepted = self._merge(ctx, now, sender, msg)
+            if accepted or self.params.reference:
+                self._after_merge(ctx, accepted)  # the view is unchanged otherwise
+        elif isinstance(msg, SeqDigest):
+            self._on_digest(ctx, sender, msg)
+        elif isinstance(msg, Claim):
+            new = self._on_claim(ctx, sender, msg.source, msg.role, msg.value, msg.seq, msg.hops)
+            self._after_merge(ctx, [msg.source] if new else [])
+        elif isinstance(msg, Final):
+            self._heard_final.add(sender)
+            if not self.final:
+                self._finish(ctx)
+        else:
+            payload = self.links.receive(ctx, sender, msg)
+            if payload is not None:
+                self.wave.handle(ctx, sender, payload)
+                self._arm_pulse(ctx)
+
+    def _on_claim(
+        self, ctx: RobotContext, sender: int, s: int, r: int, v: float, q: int, hops: int
+    ) -> bool:
+        """Merge one claim and relay it at once if it is new; True if it was."""
+        nd = self._nb_dist.get(sender)
+        if nd is not None and hops < nd[s]:
+            nd[s] = hops
+        if hops + 1 < self._dist[s]:
+            self._dist[s] = hops + 1
+        if s == self.me or q <= self._view[s][1]:
+            return False  # our own claim coming back, a duplicate or a stale copy
+        self._set_entry((s, q, r, v), ctx.now)
+        self._changed_at = ctx.now
+        self._relay(ctx, sender, s)
+        _, _, own, mine = self._view[self.me]
+        if self.params.reference and r == own and v >= mine:
+            self._yield(ctx)  # the reference tests only the incoming claim, with >=
+        return True
+
+    def _relay(self, ctx: RobotContext, sender: int, s: int) -> None:
+        """Relay one accepted claim at once (the reference's per-claim relay)."""
+        mine = self._dist[s]
+        gradient = self.params.relay == "gradient"
+        msg = self._claim(s)
+        for k in self.neighbours:
+            if k == sender or (gradient and self._nb_dist[k][s] <= mine):
+                continue  # k is not farther from the source than we are
+            ctx.send(k, msg)
+
+    def _merge(self, ctx: RobotContext, now: float, sender: int, msg: ClaimBatch) -> list[int]:
+        """Accept the newer entries of a batch and queue their relay; return their sources.
+
+        :meth:`_set_entry` is inlined: this loop runs for every entry of every copy.
+        """
+        nd = self._nb_dist.get(sender, self._no_dist)
+        me, dist, view, seq_a = self.me, self._dist, self._view, self.seq
+        count, ones, held = self._count, self._ones, self._held_since
+        accepted: list[int] = []
+        known: list[int] = []  # entries we hold already, in the same version
+        for entry, h in zip(msg.entries, msg.hops, strict=True):
+            s, q, r, _ = entry
+            if h < nd[s]:
+                nd[s] = h
+            if h + 1 < dist[s]:
+                dist[s] = h + 1
+            old = view[s]
+            own = old[1]
+            if q == own:
+                known.append(s)
+            elif q > own and s != me:
+                r_old = old[2]
+                if r_old >= 0:
+                    c = count[r_old]
+                    count[r_old] = c - 1
+                    ones += (c == 2) - (c == 1)
+                view[s] = entry
+                seq_a[s] = q
+                held[s] = now
+                c = count[r]
+                count[r] = c + 1
+                ones += (c == 0) - (c == 1)
+                accepted.append(s)
+        self._ones = ones
+        split = self._splits[msg.answer].get(sender)
+        targets, hearers = split if split is not None else self._split(sender, msg.answer)
+        if known:
+            pending = self._pending
+            for k in hearers:
+                queue = pending[k]
+                if queue:
+                    queue.difference_update(known)
+        if accepted:
+            self._changed_at = now
+            self._role_array = self._seq_bytes = None
+            self._queue(ctx, targets, accepted)
+        return accepted
+
+    def _queue(self, ctx: RobotContext, targets: tuple[int, ...], accepted: list[int]) -> None:
+        """Queue newly accepted entries for relay to ``targets``.
+
+        The gradient test is left to the flush: it knows at least as much by then.
+        """
+        if not targets:
+            return
+        pending = self._pending
+        for k in targets:
+            pending[k].update(accepted)
+        self._arm_flush(ctx)
+
+    def _split(self, sender: int, answer: bool) -> _Split:
+        """Our neighbours that do not hear ``sender``'s copy, and those that do.
+
+        A relay batch reached all of ``sender``'s neighbours (its digests tell us who they
+        are); an anti-entropy answer reached us only. The plain flood relays to every
+        neighbour but the sender and drops nothing. Cached in ``_splits`` (the merge looks
+        there first) until a neighbourhood changes.
+        """
+        if self.params.relay != "gradient":
+            heard: tuple[int, ...] = ()
+        elif answer:
+            heard = (sender,)
+        else:
+            heard = (sender, *self._their_nbs.get(sender, ()))
+        targets = tuple(k for k in self.neighbours if k != sender and k not in heard)
+        hearers = tuple(k for k in self.neighbours if k in heard)
+        split = self._splits[answer][sender] = (targets, hearers)
+        return split
+
+    def _after_merge(self, ctx: RobotContext, accepted: list[int]) -> None:
+        if not self.params.reference:
+            self._check(ctx, accepted)
+        elif not self.done and self.complete:
+            self.done = True
+            self.final_time = ctx.now
+            ctx.record("done", role=self._view[self.me][2])
+
+    def _check(self, ctx: RobotContext, accepted: list[int]) -> None:
+        """State-based conflict test: yield if a better claim holds our role in the view.
+
+        Only the entries just ``accepted`` need a look: after every test no claim in the
+        view beats ours (or we would have yielded), and a yield moves us to a role that
+        nobody claims in our view, so a better claim on our role can only be a new entry.
+        """
+        me, view = self.me, self._view
+        _, _, own, mine = view[me]
+        if self._count[own] < 2:
+            return
+        for s in accepted:
+            _, _, r, v = view[s]
+            if r == own and rules.claim_beats(v, s, mine, me):
+                self._yield(ctx)
+                return
+
+    def _yield(self, ctx: RobotContext) -> None:
+        me = self.me
+        _, q, own, _ = self._view[me]
+        taken = np.array(self._count) > 0
+        taken[own] = True  # our own role is not free to move to
+        new = rules.best_free_role(self.pref, taken)
+        if new < 0:
+            return  # cannot happen with N roles for N robots; keep the claim
+        self._set_entry((me, q + 1, new, float(self.pref[new])), ctx.now)
+        self.yields += 1
+        self._changed_at = ctx.now
+        ctx.set_state(f"r{new}")
+        self._announce(ctx)
+
+    # -- periodic work ------------------------------------------------------------------
+    def _on_gossip(self, ctx: RobotContext) -> None:
+        """Every ``gossip`` periods until final: look for silent neighbours, send a digest."""
+        if self.final:
+            return  # nothing can change any more
+        for j in self.silence.silent(self.neighbours, ctx.now):
+            self._drop(ctx, j)
+        if self.params.gossip:
+            self._gossip(ctx)
+        ctx.set_timer("gossip", self._gossip_every)
+
+    def _on_pulse(self, ctx: RobotContext) -> None:
+        """Every period while needed: retransmit, spread finality, or (root) start a wave."""
+        self.links.retransmit(ctx)
+        if self.final:
+            if not self._final_spread:
+                ctx.broadcast(Final(self.wave.k))
+        else:
+            self._maybe_start_wave(ctx)
+        self._arm_pulse(ctx)
+
+    @property
+    def _final_spread(self) -> bool:
+        """Whether every neighbour told us it is final (so it has heard it)."""
+        return all(j in self._heard_final for j in self.neighbours)
+
+    def _arm_pulse(self, ctx: RobotContext) -> None:
+        """Keep the per-period pulse going while there is something to do each period."""
+        if self.params.reference:
+            return
+        busy = not self.links.idle
+        if self.final:
+            busy = busy or not self._final_spread
+        else:
+            busy = busy or self.me == self.params.root
+        if busy and not ctx.has_timer("pulse"):
+            ctx.set_timer("pulse", self._period)
+
+    # -- anti-entropy -------------------------------------------------------------------
+    def _gossip(self, ctx: RobotContext) -> None:
+        ctx.broadcast(SeqDigest(self._digest_bytes(), self.neighbours))
+
+    def _digest_bytes(self) -> bytes:
+        if self._seq_bytes is None:
+            self._seq_bytes = self.seq.tobytes()
+        return self._seq_bytes
+
+    def _drop(self, ctx: RobotContext, j: int) -> None:
+        """Presume neighbour j crashed: stop relaying to it and waiting for it."""
+        self._set_neighbours(tuple(k for k in self.neighbours if k != j))
+        self._pending[j].clear()
+        self.wave.drop(ctx, j)
+        self.links.forget(j)
+        ctx.record("presumed_crashed", neighbour=j)
+        self._arm_pulse(ctx)
+
+    def _set_neighbours(self, nbs: tuple[int, ...]) -> None:
+        self.neighbours = nbs
+        self.wave.neighbours = nbs
+        self._clear_splits()
+
+    def _clear_splits(self) -> None:
+        for cache in self._splits:
+            cache.clear()
+
+    def _on_digest(self, ctx: RobotContext, sender: int, msg: SeqDigest) -> None:
+        if self.params.reference:
+            return
+        if self._their_nbs.get(sender) != msg.neighbours:
+            self._their_nbs[sender] = msg.neighbours
+            self._clear_splits()
+        if msg.data == self._digest_bytes():
+            return  # the same view (the common case once the assignment has settled)
+        newer = np.flatnonzero(self.seq > msg.seqs()).tolist()
+        if newer:
+            held, settled = self._held_since, ctx.now - self.params.settle
+            newer = [s for s in newer if held[s] <= settled]
+        if newer:
+            ctx.send(sender, self._batch(newer, answer=True))
+
+    # -- finality -----------------------------------------------------------------------
+    @property
+    def complete(self) -> bool:
+        """Whether the view is a full permutation (non-sticky)."""
+        return self._ones == len(self._count)
+
+    def digest(self) -> int:
+        """CRC of the view's roles and sequence numbers."""
+        return zlib.crc32(self.role.tobytes() + self.seq.tobytes())
+
+    def _maybe_start_wave(self, ctx: RobotContext) -> None:
+        p = self.params
+        if self.me != p.root or p.reference or self.wave.active or ctx.now < self._next_wave:
+            return
+        quiet = max(p.quiet, p.quiet_hop * max(self._dist))
+        if self.complete and ctx.now - self._changed_at >= quiet:
+            self.wave.start(ctx, self.wave.k + 1, self.digest())
+
+    def _vote(self, ctx: RobotContext, k: int, digest: Any) -> bool:
+        return self.complete and self.digest() == digest
+
+    def _decide(self, ctx: RobotContext, k: int, digest: Any, ok: bool) -> None:
+        ctx.record("wave", k=k, ok=ok)
+        if ok:
+            self._finish(ctx)
+        else:
+            self._next_wave = ctx.now + self.params.wave_backoff
+
+    def _finish(self, ctx: RobotContext) -> None:
+        own = self._view[self.me][2]
+        self.final = True
+        self.final_time = ctx.now
+        ctx.record("final", role=own)
+        ctx.set_state(f"final{own}")
+        ctx.broadcast(Final(self.wave.k))
+        self._arm_pulse(ctx)

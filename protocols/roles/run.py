@@ -1,0 +1,110 @@
+"""Run the role assignment on a fixed network and check the result (observer side)."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from protocols.roles.protocol import RolesParams, RolesRobot
+from swarm_des.config import SwarmConfig
+from swarm_des.networks import Placement
+from swarm_des.simulation import Simulation
+
+__all__ = ["check_assignment", "run_roles_sim"]
+
+
+def check_assignment(
+    robots: list[RolesRobot], live: list[bool] | None = None
+) -> tuple[bool, bool, int]:
+    """Observer check of a role assignment.
+
+    ``live[i]`` False marks a crashed robot: its role still counts (everyone's view holds
+    its last claim), its own frozen view does not.
+
+    Returns
+    -------
+    bijection : bool
+        Own roles form a permutation of ``0..N-1``.
+    views_consistent : bool
+        Every robot's view equals the own roles.
+    duplicated : int
+        Number of roles held by more than one robot.
+    """
+    own = np.array([int(r.role[r.me]) for r in robots])
+    n = len(robots)
+    counts = np.bincount(own[own >= 0], minlength=n)
+    bijection = bool((counts == 1).all())
+    alive = live if live is not None else [True] * n
+    consistent = all((r.role == own).all() for r, a in zip(robots, alive, strict=True) if a)
+    return bijection, consistent, int((counts > 1).sum())
+
+
+def run_roles_sim(
+    placement: Placement,
+    params: RolesParams,
+    *,
+    seed: int = 0,
+    config: SwarmConfig | None = None,
+    preferences: np.ndarray | None = None,
+    until: float = 600.0,
+    progress: Callable[[float, float], None] | None = None,
+) -> tuple[dict[str, Any], Simulation, Any]:
+    """Run the role assignment on a placed network.
+
+    Returns
+    -------
+    summary : dict
+        ``robots, seed, bijection, views_consistent, final_time, periods, messages_sent,
+        wall_s`` and more.
+    sim, result
+    """
+    cfg = config if config is not None else placement.swarm_config(awake=True)
+
+    def factory(i: int) -> RolesRobot:
+        return RolesRobot(params, None if preferences is None else preferences[i])
+
+    sim = Simulation(cfg, factory, seed=seed, positions=placement.positions)
+
+    def all_final(s: Simulation) -> bool:
+        return all(r.final for r, rb in zip(s.protocols, s.robots, strict=True) if not rb.crashed)
+
+    start = time.perf_counter()
+    if params.reference:
+        result = sim.run(until=until, progress=progress)  # runs until nothing is in flight
+    else:
+        result = sim.run(until=until, stop_when=all_final, progress=progress)
+    wall = time.perf_counter() - start
+    robots = sim.protocols
+    alive = [not rb.crashed for rb in sim.robots]
+    bijection, consistent, duplicated = check_assignment(robots, alive)
+    if params.reference:
+        finished = all(r.done for r in robots)
+    else:
+        finished = all(r.final for r, a in zip(robots, alive, strict=True) if a)
+    final_times = [r.final_time for r, a in zip(robots, alive, strict=True) if a]
+    final_time = max(final_times) if finished else math.nan
+    m = result.metrics
+    summary = {
+        "robots": len(robots),
+        "seed": seed,
+        "crashed": alive.count(False),
+        "mode": "reference" if params.reference else "default",
+        "bijection": bijection,
+        "views_consistent": consistent,
+        "duplicated_roles": duplicated,
+        "finished": finished,
+        "final_time": None if math.isnan(final_time) else float(final_time),
+        "periods": None if math.isnan(final_time) else float(final_time / cfg.control_period),
+        "messages_sent": m["messages_sent"],
+        "message_copies": m["messages_copies"],
+        "messages_by_kind": m["messages"],
+        "yields": sum(r.yields for r in robots),
+        "sim_time": result.sim_time,
+        "stop_reason": result.stop_reason,
+        "wall_s": round(wall, 6),
+    }
+    return summary, sim, result

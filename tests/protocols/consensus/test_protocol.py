@@ -1,0 +1,396 @@
+"""Full-simulation and unit tests of the free-running consensus (Mode B)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from protocols import rules
+from protocols.blocks.echo_wave import Probe, WaveEcho
+from protocols.blocks.groupsize import GroupReport
+from protocols.blocks.reliable import Data
+from protocols.consensus.protocol import NO_WAVE, ConsensusParams, ConsensusRobot, State
+from protocols.consensus.run import _entropy_sum, run_consensus_sim
+from protocols.oracles.lockstep import legacy_rng
+from swarm_des.config import RadioConfig
+from swarm_des.networks import (
+    generate_network,
+    load_network,
+    place_graph,
+    place_network,
+    random_geometric_network,
+)
+from swarm_des.testing import FakeContext, latency_specs
+from swarm_des.world import Neighbour
+
+CAP = 200.0  # simulated seconds: the stated termination cap of the properties
+
+
+def _check(summary: dict, robots: int) -> None:
+    assert summary["agreement"], summary
+    assert not summary["early_commit"], summary
+    assert summary["commit_time"] is not None and summary["commit_time"] < CAP
+    assert summary["first_agreement_time"] <= summary["commit_time"]
+    assert summary["robots"] == robots
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    size=st.integers(4, 80),
+    seed=st.integers(0, 2**16),
+    d=st.integers(2, 8),
+    pick=st.floats(0.0, 1.0, exclude_max=True),
+    crash_at=st.floats(0.0, 2.0),
+    loss=st.floats(0.0, 0.2),
+)
+def test_property_a_crash_anywhere_still_ends_in_one_decision(size, seed, d, pick, crash_at, loss):
+    # one robot that is not a cut vertex (any robot, the first root included) crashes at
+    # any time: every other robot still commits one decision, never early
+    import networkx as nx
+
+    from swarm_des.config import Crash, FaultConfig
+
+    net = generate_network(size, seed)
+    pl = place_network(net)
+    safe = sorted(set(pl.graph) - set(nx.articulation_points(pl.graph)))
+    victim = safe[int(pick * len(safe))]
+    faults = FaultConfig(crashes=(Crash(robot=victim, time=crash_at),))
+    cfg = pl.swarm_config(awake=True, radio=RadioConfig(loss=loss), faults=faults)
+    summary, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=d), seed=seed, config=cfg, until=CAP
+    )
+    if summary["crashed"] == 0:  # everyone committed before the crash time
+        _check(summary, size)
+        return
+    assert summary["agreement"] and not summary["early_commit"], summary
+    assert summary["commit_time"] < CAP
+
+
+@pytest.mark.parametrize("d", [2, 10, 30])
+def test_consensus_on_30_1(d):
+    pl = place_network(load_network("30-1"))
+    summary, sim, _, metrics = run_consensus_sim(pl, ConsensusParams(decisions=d), seed=3)
+    _check(summary, 30)
+    decision = summary["decision"]
+    assert all(r.committed == decision == r.decision for r in sim.protocols)
+    assert metrics.groups[-1] == 1 and metrics.agreeing[-1] == 1.0
+    assert len(metrics.times) == len(metrics.entropy_sum) > 5
+
+
+def test_same_seed_same_trace_and_different_seeds_differ():
+    pl = place_network(load_network("30-1"))
+    runs = [run_consensus_sim(pl, ConsensusParams(decisions=5), seed=s)[2] for s in (1, 1, 2)]
+    assert runs[0].digest() == runs[1].digest()
+    assert runs[0].digest() != runs[2].digest()
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    size=st.integers(2, 150),
+    geometric=st.booleans(),
+    seed=st.integers(0, 2**16),
+    d=st.integers(2, 12),
+    latency=latency_specs(),
+    loss=st.floats(0.0, 0.3),
+    duplication=st.floats(0.0, 0.2),
+)
+def test_property_every_robot_commits_the_same_decision(
+    size, geometric, seed, d, latency, loss, duplication
+):
+    if geometric:
+        pl = place_graph(random_geometric_network(min(size, 60), seed))
+    else:
+        pl = place_network(generate_network(size, seed))
+    radio = RadioConfig(latency=latency, loss=loss, duplication=duplication)
+    cfg = pl.swarm_config(awake=True, radio=radio)
+    summary, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=d), seed=seed, config=cfg, until=CAP
+    )
+    _check(summary, len(pl.positions))
+
+
+def test_survives_heavy_loss_and_duplication():
+    pl = place_network(load_network("50-1"))
+    radio = RadioConfig(latency="exp:0.02", loss=0.3, duplication=0.2)
+    summary, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=4), seed=5, config=pl.swarm_config(awake=True, radio=radio)
+    )
+    _check(summary, 50)
+
+
+def test_committed_stubborn_minority_reverses_the_decision():
+    # the spec's experiment 2.7 on 100-3: forced top-right nodes, then 20 stubborn nodes that
+    # commit to option 1 after their 5th update. With min-id leaders the growing stubborn
+    # group's size estimate collapses each time a low-id border robot joins and leaves it
+    # (median estimate 4 of 39 members), so half the seeds stalled 77:23; senior leaders
+    # keep it, and the minority wins on every seed, as in the lock-step reference (50/50).
+    pl = place_network(load_network("100-3"))
+    forced = dict.fromkeys((22, 34, 36, 50, 57, 61, 72, 87, 91, 92), 0)
+    stubborn_ids = (8, 9, 20, 22, 24, 27, 34, 36, 44, 45, 50, 52, 57, 61, 67, 72, 77, 87, 91, 92)
+    params = ConsensusParams(decisions=30, senior_leader=True)
+    for seed in (0, 1, 3, 5):  # 0, 3 and 5 stalled with min-id leaders
+        initial = rules.initial_preferences(np.random.default_rng(seed), 100, 30, forced)
+        stub = dict.fromkeys(stubborn_ids, (1, 5))
+        summary, *_ = run_consensus_sim(
+            pl, params, seed=seed, initial=initial, stubborn=stub, until=20.0
+        )
+        assert not summary["early_commit"]
+        assert summary["agreement"] and summary["decision"] == 1, seed
+
+
+def test_fixed_neighbour_counts_as_fresh():
+    # a stubborn neighbour says its distribution is final: its entry never goes stale, so
+    # it neither blocks sharpening (rule ii) nor counts as news twice (rule i)
+    robot, ctx = _fake((1,))
+    rep = GroupReport(0, 0, 1, 0, 0, -1, 1, 1)
+    robot.on_message(ctx, 1, State(1, 0, (0.62, 0.38), {0: 0}, rep, NO_WAVE, True))
+    assert robot.updates == 0  # no neighbour can still change: no eager round
+    robot.on_tick(ctx)
+    assert robot.updates == 1 and robot.sharpenings == 1
+    robot.on_message(ctx, 1, State(2, 0, (0.62, 0.38), {0: 1}, rep, NO_WAVE, True))
+    robot.on_tick(ctx)
+    assert robot.updates == 1  # nothing new
+
+
+def _fake(nbs: tuple[int, ...]) -> tuple[ConsensusRobot, FakeContext]:
+    ctx = FakeContext(id=0, neighbours=tuple(Neighbour(j, 0.5, 0.0, 0.5) for j in nbs))
+    robot = ConsensusRobot(ConsensusParams(decisions=2), initial=[0.6, 0.4])
+    robot.on_start(ctx)
+    return robot, ctx
+
+
+def _state(seq: int, version: int, p: tuple[float, float], decision: int) -> State:
+    rep = GroupReport(decision, 0, 1, 0, 0, -1, 1, 1)
+    return State(seq, version, p, {0: 0}, rep, NO_WAVE)
+
+
+def test_update_only_on_new_information_and_sharpen_only_on_fresh():
+    robot, ctx = _fake((1,))
+    robot.on_message(ctx, 1, _state(1, 0, (0.62, 0.38), 0))
+    assert robot.updates == 1 and robot.sharpenings == 1  # eager: the full round arrived
+    before = robot.p.copy()
+    robot.on_tick(ctx)
+    assert robot.updates == 1 and (robot.p == before).all()  # rule (i): nothing new
+    robot.on_message(ctx, 1, _state(1, 0, (0.62, 0.38), 0))  # a duplicate copy
+    assert robot.updates == 1
+    robot.on_message(ctx, 1, _state(2, 1, (0.80, 0.20), 0))
+    assert robot.updates == 2 and robot.sharpenings == 2
+    ctx.now = 10.0  # the next entry arrives, but the old one is now too old to sharpen on
+    robot.params = ConsensusParams(decisions=2, fresh=0.5)
+    robot._nb_rx[1] = 0.0  # noqa: SLF001 - pretend the entry is stale
+    robot._news = 1  # noqa: SLF001
+    robot._update(ctx)  # noqa: SLF001
+    assert robot.updates == 3 and robot.sharpenings == 2
+
+
+def test_disagreeing_branch_weights_by_group_size():
+    robot, ctx = _fake((1,))
+    msg = State(1, 0, (0.1, 0.9), {0: 0}, GroupReport(1, 0, 1, 0, 0, -1, 9, 9), NO_WAVE)
+    robot.on_message(ctx, 1, msg)
+    assert robot.decision == 1  # pulled to the bigger group's decision
+    assert not robot.settled
+
+
+def test_partition_delays_but_never_breaks_agreement():
+    from swarm_des.config import FaultConfig, Partition
+
+    pl = place_network(load_network("30-1"))
+    half = tuple(range(15))
+    faults = FaultConfig(partitions=(Partition(robots=half, start=0.0, end=2.0),))
+    cfg = pl.swarm_config(awake=True, faults=faults)
+    summary, *_ = run_consensus_sim(pl, ConsensusParams(decisions=3), seed=4, config=cfg)
+    _check(summary, 30)
+    assert summary["commit_time"] >= 2.0  # nobody can know the others agree before it heals
+
+
+class _HastyRobot(ConsensusRobot):
+    """Broken on purpose: votes yes without checking or freezing its argmax."""
+
+    def _vote(self, ctx, k, decision):
+        return True
+
+    def _maybe_start_wave(self, ctx):
+        if ctx.id == 0 and not self.wave.active and self.committed < 0:
+            self.wave.start(ctx, (self.wave.k[0] + 1, 0), self.decision)
+
+
+def test_observer_catches_a_protocol_that_commits_early():
+    pl = place_network(load_network("30-1"))
+    summary, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=30), seed=0, robot_type=_HastyRobot, until=20.0
+    )
+    assert summary["early_commit"] or not summary["agreement"]
+
+
+@pytest.mark.parametrize("when", ["early", "mid-wave"])
+def test_a_crashed_neighbour_is_dropped_and_the_others_commit(when):
+    # robot 1 (a neighbour of the wave root, not a cut vertex of 30-1) crashes before the
+    # commit: early (0.3 s), or 4 ms after the first wave of the crash-free run starts,
+    # before its probe can reach robot 1 (latency >= 5 ms), so that wave waits for its
+    # echo. Without crash detection nobody ever commits; with it
+    # the wave that lost robot 1 fails and the retry, without robot 1, commits every live
+    # robot to one decision.
+    from swarm_des.config import Crash, FaultConfig
+
+    pl = place_network(load_network("30-1"))
+    params = ConsensusParams(decisions=3)
+    crash_at = 0.3
+    if when == "mid-wave":
+        _, _, free, _ = run_consensus_sim(pl, params, seed=1, until=30.0)
+        crash_at = next(e.time for e in free.trace if e.kind == "wave_start") + 0.004
+    faults = FaultConfig(crashes=(Crash(robot=1, time=crash_at),))
+    cfg = pl.swarm_config(awake=True, faults=faults)
+    summary, _, result, _ = run_consensus_sim(pl, params, seed=1, config=cfg, until=30.0)
+    assert summary["crashed"] == 1
+    assert summary["agreement"] and not summary["early_commit"]
+    assert summary["commit_time"] < crash_at + 3.0 + 3.0 + 2.0  # silence + fallback + slack
+    dropped = {e.get("neighbour") for e in result.trace if e.kind == "presumed_crashed"}
+    assert dropped == {1}
+    if when == "mid-wave":
+        waves = [e.get("ok") for e in result.trace if e.kind == "wave"]
+        assert waves[0] is False and waves[-1] is True  # the wave that lost it failed
+        blocked, *_ = run_consensus_sim(
+            pl, ConsensusParams(decisions=3, silence=0.0), seed=1, config=cfg, until=10.0
+        )
+        assert not blocked["agreement"]  # the old behaviour: the wave waits for ever
+
+
+def test_forced_robot_draws_its_option_as_argmax():
+    # spec 2.7: the raw uniform of the forced option is set to 1 before normalisation
+    for option in (0, 1, 4):
+        ctx = FakeContext(id=0, neighbours=(Neighbour(1, 0.5, 0.0, 0.5),))
+        robot = ConsensusRobot(ConsensusParams(decisions=5), forced=option)
+        robot.on_start(ctx)
+        assert robot.decision == option
+        assert robot.p.sum() == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="forced"):
+        ConsensusRobot(ConsensusParams(decisions=5), initial=[0.2] * 5, forced=1)
+    with pytest.raises(ValueError, match="option must be in"):
+        ConsensusRobot(ConsensusParams(decisions=5), forced=5)
+
+
+def _echoes(ctx: FakeContext) -> list[WaveEcho]:
+    return [
+        f.payload for _, f in ctx.sent if isinstance(f, Data) and isinstance(f.payload, WaveEcho)
+    ]
+
+
+def test_a_robot_not_yet_holding_the_wave_decision_defers_its_vote():
+    # robot 1 (not the root) holds 0 when wave 1 asks for 1: it is not settled, so it
+    # defers (no echo to its parent) and forwards the probe; when the news from both
+    # neighbours turns it to 1, it votes yes, freezes, and echoes once its child has
+    ctx = FakeContext(id=1, neighbours=(Neighbour(0, 0.5, 0.0, 0.5), Neighbour(2, -0.5, 0.0, 0.5)))
+    robot = ConsensusRobot(ConsensusParams(decisions=2), initial=[0.6, 0.4])
+    robot.on_start(ctx)
+    robot.on_message(ctx, 0, Data(0, Probe((1, 0), 1)))
+    assert robot.wave.awaiting_vote and not robot.frozen
+    assert any(
+        to == 2 and isinstance(f.payload, Probe) for to, f in ctx.sent if isinstance(f, Data)
+    )
+    robot.on_message(ctx, 2, Data(0, WaveEcho((1, 0), True, True, 1)))
+    assert _echoes(ctx) == []  # the child answered, but our own vote is still out
+    robot.on_message(ctx, 0, _state(1, 0, (0.1, 0.9), 1))
+    robot.on_message(ctx, 2, _state(1, 0, (0.1, 0.9), 1))
+    assert robot.decision == 1 and robot.frozen
+    assert _echoes(ctx) == [WaveEcho((1, 0), True, True, 2)]
+
+
+def test_a_deferred_vote_turns_no_after_patience_or_an_abort():
+    ctx = FakeContext(id=1, neighbours=(Neighbour(0, 0.5, 0.0, 0.5),))
+    robot = ConsensusRobot(ConsensusParams(decisions=2, patience=1.0), initial=[0.6, 0.4])
+    robot.on_start(ctx)
+    robot.on_message(ctx, 0, Data(0, Probe((1, 0), 1)))
+    assert robot.wave.awaiting_vote
+    ctx.now = 1.5
+    robot.on_tick(ctx)
+    assert _echoes(ctx) == [WaveEcho((1, 0), False, True, 1)] and not robot.frozen
+    # a probe whose abort was heard first gets a no at once and freezes nobody
+    robot.on_message(
+        ctx, 0, State(2, 0, (0.6, 0.4), {1: 0}, GroupReport(0, 0, 0, 0, 0, -1, 1, 1), (2, 0))
+    )
+    robot.on_message(ctx, 0, Data(1, Probe((2, 0), 0)))
+    assert _echoes(ctx)[-1] == WaveEcho((2, 0), False, True, 1) and not robot.frozen
+
+
+@pytest.mark.parametrize(
+    ("crash_at", "seed"),
+    [(0.0, 0), (0.3, 2), (0.8, 1)],  # before speaking; mid-wave (all frozen for it); later
+)
+def test_the_next_leader_takes_over_when_the_first_root_crashes(crash_at, seed):
+    # robot 0 leads waves while it lives. At 0.0 s it never speaks (its neighbours
+    # presume it crashed after `silence`); with seed 2 it crashes at 0.3 s just after
+    # starting a wave that froze every yes-voter; with seed 1 at 0.8 s before the commit.
+    # In each case the next leader (robot 1) starts a newer wave and every live robot
+    # commits one decision.
+    from swarm_des.config import Crash, FaultConfig
+
+    pl = place_network(load_network("30-1"))
+    cfg = pl.swarm_config(awake=True, faults=FaultConfig(crashes=(Crash(robot=0, time=crash_at),)))
+    summary, _, result, _ = run_consensus_sim(
+        pl, ConsensusParams(decisions=3), seed=seed, config=cfg, until=30.0
+    )
+    assert summary["crashed"] == 1
+    assert summary["agreement"] and not summary["early_commit"]
+    waves = [e for e in result.trace if e.kind == "wave" and e.get("ok")]
+    assert waves and waves[-1].robot != 0
+    assert waves[-1].get("voters") == 29
+    # the observer's first agreement counts the live robots only
+    assert summary["first_agreement_time"] <= summary["commit_time"]
+
+
+def test_a_wave_short_of_a_majority_commits_nobody():
+    # robot 14's only neighbours (0, 1) crash: it is cut off and leads its own group of
+    # one. It never commits (no majority can vote); the 27 others do, and the observer
+    # counts only the robots a committer can still reach.
+    from swarm_des.config import Crash, FaultConfig
+
+    pl = place_network(load_network("30-1"))
+    crashes = tuple(Crash(robot=r, time=t) for r, t in ((0, 0.3), (1, 0.3), (2, 0.5)))
+    cfg = pl.swarm_config(awake=True, faults=FaultConfig(crashes=crashes))
+    summary, sim, _, _ = run_consensus_sim(
+        pl, ConsensusParams(decisions=3), seed=1, config=cfg, until=15.0
+    )
+    assert not summary["early_commit"]
+    assert sim.protocols[14].committed == -1
+    rest = [r for r in sim.protocols if r.me not in (0, 1, 2, 14)]
+    assert len({r.committed for r in rest}) == 1 and rest[0].committed >= 0
+
+
+@pytest.mark.slow
+def test_failed_waves_back_off_more_and_more():
+    """Waves close behind each other keep a frozen majority from winning a pocket over: on
+    500-1 (d=2, seed 1) with a 0.1 s back-off and no doubling, 13 waves failed in a row
+    and it took 450 periods. Doubling the wait ends it within a few waves."""
+    net = load_network("500-1")
+    initial = rules.initial_preferences(legacy_rng(1), net.size, 2)
+    summary, sim, *_ = run_consensus_sim(
+        place_network(net), ConsensusParams(decisions=2, wave_backoff=0.1), seed=1, initial=initial
+    )
+    starts = [e.time for e in sim.trace if e.kind == "wave_start"]
+    failed = [e.time for e in sim.trace if e.kind == "wave" and not dict(e.data)["ok"]]
+    assert summary["agreement"] and not summary["early_commit"]
+    assert len(starts) <= 5 and summary["periods"] < 120, (len(starts), summary["periods"])
+    assert len(failed) == len(starts) - 1 >= 2  # (the case needs two failures to show it)
+    for i, (end, nxt) in enumerate(zip(failed, starts[1:], strict=True)):
+        assert nxt - end >= 0.1 * 2**i - 1e-9  # the i-th failure in a row waits 0.1 * 2**i
+
+
+@given(
+    st.integers(1, 40),
+    st.integers(2, 12),
+    st.integers(0, 2**32 - 1),
+    st.floats(0.0, 0.5),
+)
+@settings(max_examples=60, deadline=None)
+def test_observer_entropy_sum_is_the_sum_of_row_entropies(n, d, seed, zeros):
+    """The observer's one-array entropy sum equals the per-row entropies added up (zero
+    entries included, which contribute nothing)."""
+    rng = np.random.default_rng(seed)
+    rows = rng.random((n, d))
+    rows[rng.random((n, d)) < zeros] = 0.0
+    rows[:, 0] += 1e-3  # no all-zero row
+    rows /= rows.sum(axis=1, keepdims=True)
+    expected = sum(rules.entropy(r) for r in rows)
+    assert _entropy_sum(list(rows)) == pytest.approx(expected, rel=1e-12, abs=1e-12)

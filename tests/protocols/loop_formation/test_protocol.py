@@ -1,0 +1,241 @@
+"""Tests of ordered loop formation by climbing: handshakes on a fake context, full runs."""
+
+from __future__ import annotations
+
+import pytest
+
+from protocols.loop_formation.protocol import (
+    InsertAck,
+    InsertNack,
+    InsertReq,
+    LoopBeacon,
+    LoopFormer,
+    PairAck,
+    PairCancel,
+    PairNack,
+    PairReq,
+    SetLeft,
+    SetLeftAck,
+)
+from protocols.loop_formation.run import loop_formed, run_loop_formation
+from swarm_des.config import RadioConfig, SwarmConfig
+from swarm_des.testing import FakeContext
+from swarm_des.world import Neighbour
+
+N = 30
+
+
+def on_loop(role: int, left: int, right: int, right_role: int, ctx: FakeContext) -> LoopFormer:
+    stage = LoopFormer(role, N)
+    stage.start(ctx)
+    stage._join(ctx, left, right, right_role, 0)
+    ctx.clear()
+    return stage
+
+
+def nb(i: int, dx: float, dy: float) -> Neighbour:
+    return Neighbour(i, dx, dy, (dx * dx + dy * dy) ** 0.5)
+
+
+# ---- arbitration of a slot -------------------------------------------------------------------
+
+
+def test_key_lets_in_the_role_closest_after_its_own() -> None:
+    ctx = FakeContext(id=1)
+    key = on_loop(5, 0, 2, 9, ctx)
+    key.message(ctx, 10, InsertReq(8, 2))
+    key.message(ctx, 11, InsertReq(6, 2))
+    assert "loop:arbitrate" in ctx.timers and not ctx.sent  # collects until its next tick
+    key.timer(ctx, "loop:arbitrate", None)
+    assert key.right == 11 and key.right_role == 6
+    assert (11, InsertAck(2, 9)) in ctx.sent
+    assert (10, InsertNack(11, 6)) in ctx.sent
+    assert ctx.links >= {0, 11}
+    # the winner's request repeated (our ack was lost): the same ack again
+    ctx.clear()
+    key.message(ctx, 11, InsertReq(6, 2))
+    assert ctx.sent == [(11, InsertAck(2, 9))]
+
+
+def test_key_refuses_a_stale_slot_and_a_role_outside_it() -> None:
+    ctx = FakeContext(id=1)
+    key = on_loop(5, 0, 2, 9, ctx)
+    key.message(ctx, 10, InsertReq(7, 3))  # thinks our right is 3
+    assert ctx.sent == [(10, InsertNack(2, 9))]
+    ctx.clear()
+    key.message(ctx, 12, InsertReq(20, 2))  # 20 is not between 5 and 9
+    key.timer(ctx, "loop:arbitrate", None)
+    assert key.right == 2 and ctx.sent == [(12, InsertNack(2, 9))]
+
+
+def test_inserted_robot_tells_its_right_and_blocks_its_slot_until_acked() -> None:
+    ctx = FakeContext(id=11)
+    c = LoopFormer(6, N)
+    c.start(ctx)
+    c.state = "climbing"
+    c.message(ctx, 1, LoopBeacon(5, 0, 2, 9, 0b111))
+    c.message(ctx, 1, InsertAck(2, 9))
+    assert (c.state, c.left, c.right, c.right_role) == ("on-loop", 1, 2, 9)
+    assert (2, SetLeft(11, 1)) in ctx.sent
+    ctx.clear()
+    c.message(ctx, 20, InsertReq(7, 2))  # our slot (11, 2) is not settled yet
+    assert ctx.sent == [(20, InsertNack(2, 9))]
+    c.message(ctx, 2, SetLeftAck(11))
+    assert c.set_left is None and "loop:setleft" not in ctx.timers
+    assert c.members & (1 << 11) and c.members & (1 << 1)
+
+
+def test_set_left_applies_once_and_waits_for_order() -> None:
+    ctx = FakeContext(id=2)
+    r = on_loop(9, 1, 3, 10, ctx)
+    r.message(ctx, 12, SetLeft(12, 11))  # from a later insertion; ours has not arrived
+    assert r.left == 1 and ctx.sent == []
+    r.message(ctx, 11, SetLeft(11, 1))
+    assert r.left == 11 and ctx.sent == [(11, SetLeftAck(11))]
+    r.message(ctx, 11, SetLeft(11, 1))  # duplicate: acknowledged again
+    assert ctx.sent[-1] == (11, SetLeftAck(11))
+    r.message(ctx, 12, SetLeft(12, 11))
+    assert r.left == 12
+
+
+# ---- climbing --------------------------------------------------------------------------------
+
+
+def climber(role: int, ctx: FakeContext, key: int) -> LoopFormer:
+    stage = LoopFormer(role, N)
+    stage.start(ctx)
+    stage.state, stage.key = "climbing", key
+    ctx.clear()
+    return stage
+
+
+def test_climber_requests_its_slot_or_climbs_on() -> None:
+    ctx = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0), nb(2, 0.6, 0.3)))
+    c = climber(6, ctx, 1)
+    c.message(ctx, 1, LoopBeacon(5, 0, 2, 9, 0))
+    c.tick(ctx)
+    assert ctx.sent == [(1, InsertReq(6, 2))]
+    assert ctx.velocity != (0.0, 0.0)  # orbiting
+    ctx2 = FakeContext(id=8, neighbours=ctx.neighbours)
+    c2 = climber(12, ctx2, 1)
+    c2.message(ctx2, 1, LoopBeacon(5, 0, 2, 9, 0))
+    c2.message(ctx2, 2, LoopBeacon(9, 1, 3, 14, 0))
+    c2.tick(ctx2)
+    assert ctx2.sent == [] and c2.key == 2  # 12 is not between 5 and 9: climb on
+    c.message(ctx, 1, InsertNack(4, 7))
+    assert c.request is None and c.seen[1].beacon.right == 4
+
+
+def test_climber_respects_the_side_of_a_two_robot_loop() -> None:
+    # key due east of the climber; a CCW orbit around the key heads south, so only a partner
+    # south of the key can be reached (the loop key -> climber -> partner is then CCW)
+    wrong = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0), nb(2, 0.52, 0.5)))
+    c = climber(3, wrong, 1)
+    c.message(wrong, 1, LoopBeacon(0, 2, 2, 9, 0))
+    c.tick(wrong)
+    assert wrong.sent == []
+    right = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0), nb(2, 0.52, -0.5)))
+    c = climber(3, right, 1)
+    c.message(right, 1, LoopBeacon(0, 2, 2, 9, 0))
+    c.tick(right)
+    assert right.sent == [(1, InsertReq(3, 2))]
+
+
+def test_pairing_handshake() -> None:
+    fctx = FakeContext(id=4, neighbours=(nb(9, 0.4, 0.0), nb(3, 0.6, 0.0)))
+    founder = LoopFormer(0, N)
+    founder.start(fctx)
+    founder.timer(fctx, "loop:wake", None)
+    fctx.clear()
+    founder.tick(fctx)
+    assert fctx.sent == [(9, PairReq(0))]
+    pctx = FakeContext(id=9)
+    partner = LoopFormer(17, N)
+    partner.start(pctx)
+    partner.message(pctx, 4, PairReq(0))  # still dispersing: refuses
+    assert pctx.sent[-1] == (4, PairNack())
+    partner.timer(pctx, "loop:wake", None)
+    partner.message(pctx, 4, PairReq(0))
+    assert (partner.state, partner.left, partner.right) == ("on-loop", 4, 4)
+    assert (4, PairAck(17)) in pctx.sent
+    founder.message(fctx, 9, PairAck(17))
+    assert (founder.state, founder.left, founder.right, founder.right_role) == ("on-loop", 9, 9, 17)
+
+
+# ---- full runs -------------------------------------------------------------------------------
+
+
+def test_loop_formed_predicate_catches_wrong_order() -> None:
+    class S:
+        def __init__(self, left: int, right: int) -> None:
+            self.state, self.left, self.right = "on-loop", left, right
+
+    stages = [S(2, 1), S(0, 2), S(1, 0)]
+    assert loop_formed(stages, [0, 1, 2])
+    assert not loop_formed(stages, [0, 2, 1])
+
+
+def test_ordered_loop_n30() -> None:
+    out = run_loop_formation(30, seed=0)
+    assert out.completed and out.simple
+    assert out.observer_time is not None and out.detect_time is not None
+    assert out.observer_time <= out.detect_time <= out.end_time
+    assert 0.35 < out.sides[0] and out.sides[2] < 0.65
+
+
+def test_ordered_loop_with_loss() -> None:
+    cfg = SwarmConfig(robots=30, arena=(8.0, 8.0), dormant=(0.0, 0.0), radio=RadioConfig(loss=0.1))
+    out = run_loop_formation(30, seed=1, config=cfg)
+    assert out.completed
+    assert out.result.metrics["messages_lost"] > 0
+
+
+def test_loop_formation_same_seed_same_trace() -> None:
+    a = run_loop_formation(12, seed=3)
+    b = run_loop_formation(12, seed=3)
+    assert a.completed and a.result.digest() == b.result.digest()
+
+
+def test_time_cap_reports_failure() -> None:
+    out = run_loop_formation(30, seed=0, until=20.0)
+    assert not out.completed and out.end_time is None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(2, 7))
+def test_ordered_loop_n30_seeds(seed: int) -> None:
+    assert run_loop_formation(30, seed=seed).completed
+
+
+def test_second_pair_ack_is_cancelled() -> None:
+    # the founder asked robot 9, then robot 3 (9 seemed gone); both accepted
+    fctx = FakeContext(id=4)
+    founder = LoopFormer(0, N)
+    founder.start(fctx)
+    founder.timer(fctx, "loop:wake", None)
+    founder.message(fctx, 3, PairAck(12))
+    assert (founder.left, founder.right) == (3, 3)
+    fctx.clear()
+    founder.message(fctx, 9, PairAck(17))
+    assert fctx.sent == [(9, PairCancel())] and founder.right == 3
+    # robot 9 goes back to wandering
+    pctx = FakeContext(id=9)
+    partner = LoopFormer(17, N)
+    partner.start(pctx)
+    partner.timer(pctx, "loop:wake", None)
+    partner.message(pctx, 4, PairReq(0))
+    assert partner.state == "on-loop"
+    partner.message(pctx, 4, PairCancel())
+    assert partner.state == "free" and partner.left == partner.right == -1
+    # had the cancel been lost, its beacon makes the founder repeat it
+    fctx.clear()
+    founder.message(fctx, 9, LoopBeacon(17, 4, 4, 0, 0))
+    assert fctx.sent == [(9, PairCancel())]
+
+
+def test_lone_pair_member_leaves() -> None:
+    ctx = FakeContext(id=9)
+    stage = on_loop(17, 4, 4, 0, ctx)
+    ctx.now = 10.0
+    stage.tick(ctx)  # partner not sensed for 10 s > lost_pair
+    assert stage.state == "free"

@@ -1,0 +1,154 @@
+"""Full-simulation tests of the asynchronous role assignment."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from protocols.roles.protocol import RolesParams
+from protocols.roles.run import run_roles_sim
+from swarm_des.config import RadioConfig
+from swarm_des.networks import (
+    generate_network,
+    load_network,
+    place_graph,
+    place_network,
+    random_geometric_network,
+)
+from swarm_des.testing import latency_specs
+
+CAP = 200.0
+
+
+def _ok(summary: dict) -> None:
+    assert summary["bijection"], summary
+    assert summary["views_consistent"], summary
+    assert summary["finished"] and summary["final_time"] < CAP, summary
+
+
+@pytest.fixture(scope="module")
+def pl30():
+    return place_network(load_network("30-1"))
+
+
+@pytest.mark.parametrize("relay", ["gradient", "flood"])
+def test_bijection_on_30_1(pl30, relay):
+    summary, sim, result = run_roles_sim(pl30, RolesParams(relay=relay), seed=1)
+    _ok(summary)
+    roles = sorted(int(r.role[r.me]) for r in sim.protocols)
+    assert roles == list(range(30))
+    # every robot learned finality, and only after the assignment was settled
+    finals = [e for e in result.trace if e.kind == "final"]
+    assert len(finals) == 30
+    assert summary["periods"] >= 9  # at least the diameter of 30-1 in hops
+
+
+def test_default_design_survives_20_percent_loss():
+    pl = place_network(load_network("100-1"))
+    cfg = pl.swarm_config(awake=True, radio=RadioConfig(loss=0.2))
+    summary, *_ = run_roles_sim(pl, RolesParams(), seed=2, config=cfg)
+    _ok(summary)
+
+
+def test_reference_relay_fails_under_1_percent_loss(pl30):
+    cfg = pl30.swarm_config(awake=True, radio=RadioConfig(loss=0.01))
+    failures = 0
+    for seed in range(5):
+        summary, *_ = run_roles_sim(pl30, RolesParams(reference=True), seed=seed, config=cfg)
+        failures += not (summary["finished"] and summary["views_consistent"])
+    assert failures >= 3
+    # ... while with no loss the same relay works
+    summary, *_ = run_roles_sim(pl30, RolesParams(reference=True), seed=0)
+    assert summary["bijection"] and summary["views_consistent"] and summary["finished"]
+
+
+def test_equal_preferences_tie_break_yields_exactly_one(pl30):
+    pref = np.ones((30, 30))  # every robot wants role 0 equally: (value, id) decides
+    summary, sim, _ = run_roles_sim(pl30, RolesParams(), seed=0, preferences=pref)
+    _ok(summary)
+
+
+def test_same_seed_same_trace(pl30):
+    a = run_roles_sim(pl30, RolesParams(), seed=4)[2]
+    b = run_roles_sim(pl30, RolesParams(), seed=4)[2]
+    assert a.digest() == b.digest()
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    size=st.integers(2, 150),
+    geometric=st.booleans(),
+    seed=st.integers(0, 2**16),
+    latency=latency_specs(),
+    loss=st.floats(0.0, 0.3),
+    duplication=st.floats(0.0, 0.2),
+)
+def test_property_roles_end_in_a_bijection(size, geometric, seed, latency, loss, duplication):
+    if geometric:
+        pl = place_graph(random_geometric_network(min(size, 60), seed))
+    else:
+        pl = place_network(generate_network(size, seed))
+    radio = RadioConfig(latency=latency, loss=loss, duplication=duplication)
+    summary, *_ = run_roles_sim(
+        pl, RolesParams(), seed=seed, config=pl.swarm_config(awake=True, radio=radio), until=CAP
+    )
+    _ok(summary)
+
+
+def test_partition_delays_but_never_breaks_the_bijection(pl30):
+    from swarm_des.config import FaultConfig, Partition
+
+    faults = FaultConfig(partitions=(Partition(robots=tuple(range(15)), start=0.0, end=2.0),))
+    cfg = pl30.swarm_config(awake=True, faults=faults, radio=RadioConfig(loss=0.05))
+    summary, *_ = run_roles_sim(pl30, RolesParams(), seed=3, config=cfg)
+    _ok(summary)
+    assert summary["final_time"] >= 2.0
+
+
+@pytest.mark.parametrize("crash_at", [0.2, 0.5])
+def test_a_crashed_neighbour_is_dropped_and_finality_is_reached(pl30, crash_at):
+    # robot 1, a neighbour of the wave root, crashes before finality: its last claim stays
+    # in every view (so the bijection holds), the first wave fails when the root presumes
+    # it crashed and the retry, without it, makes every live robot final
+    from swarm_des.config import Crash, FaultConfig
+
+    crashes = (Crash(robot=1, time=crash_at),)
+    cfg = pl30.swarm_config(awake=True, faults=FaultConfig(crashes=crashes))
+    summary, _, result = run_roles_sim(pl30, RolesParams(), seed=1, config=cfg, until=20.0)
+    assert summary["crashed"] == 1
+    assert summary["bijection"] and summary["views_consistent"] and summary["finished"]
+    assert summary["final_time"] < 3.0 + 2.0  # silence + slack
+    assert {e.get("neighbour") for e in result.trace if e.kind == "presumed_crashed"} == {1}
+    blocked, *_ = run_roles_sim(pl30, RolesParams(silence=0.0), seed=1, config=cfg, until=8.0)
+    assert not blocked["finished"]  # without crash detection the wave waits for ever
+
+
+def test_the_conflict_test_on_new_entries_finds_what_a_full_scan_finds(pl30, monkeypatch):
+    # _check looks only at the entries a merge just accepted; a scan of the whole view must
+    # never find a better claim on our role that it misses, even with loss and duplicates
+    from protocols import rules
+    from protocols.roles.protocol import RolesRobot
+
+    misses = []
+    incremental = RolesRobot._check
+
+    def checked(self, ctx, accepted):
+        me = self.me
+        _, _, own, mine = self._view[me]
+        better = [
+            s
+            for s, (_, _, r, v) in enumerate(self._view)
+            if s != me and r == own and rules.claim_beats(v, s, mine, me)
+        ]
+        if better and not any(s in accepted for s in better):
+            misses.append((me, better))
+        incremental(self, ctx, accepted)
+
+    monkeypatch.setattr(RolesRobot, "_check", checked)
+    cfg = pl30.swarm_config(awake=True, radio=RadioConfig(loss=0.15, duplication=0.1))
+    for seed in range(3):
+        summary, *_ = run_roles_sim(pl30, RolesParams(), seed=seed, config=cfg)
+        _ok(summary)
+    assert misses == []
