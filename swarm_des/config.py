@@ -11,7 +11,6 @@ Records are immutable; derive a changed copy with :meth:`SwarmConfig.replace`.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import tomllib
 from collections.abc import Mapping
@@ -24,6 +23,10 @@ import tomli_w
 from swarm_des.atomic import atomic_write_text
 from swarm_des.errors import ConfigError
 from swarm_des.latency import parse_latency
+from swarm_des.validate import fail as _fail
+from swarm_des.validate import integer as _integer
+from swarm_des.validate import number as _number
+from swarm_des.validate import pair as _pair
 
 __all__ = [
     "Crash",
@@ -34,46 +37,6 @@ __all__ = [
     "load_toml",
     "save_toml",
 ]
-
-
-def _fail(owner: str, name: str, rule: str, value: Any) -> ConfigError:
-    return ConfigError(f"{owner}.{name}: must be {rule}; got {value!r}")
-
-
-def _number(
-    owner: str,
-    name: str,
-    value: Any,
-    *,
-    minimum: float | None = None,
-    strict: bool = False,
-    maximum: float | None = None,
-) -> float:
-    """Check that ``value`` is a finite real number within bounds and return it as float."""
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise _fail(owner, name, "a finite number", value)
-    if minimum is not None:
-        if strict and not value > minimum:
-            raise _fail(owner, name, f"> {minimum:g}", value)
-        if not strict and value < minimum:
-            raise _fail(owner, name, f">= {minimum:g}", value)
-    if maximum is not None and value > maximum:
-        raise _fail(owner, name, f"<= {maximum:g}", value)
-    return float(value)
-
-
-def _integer(owner: str, name: str, value: Any, *, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise _fail(owner, name, "an integer", value)
-    if value < minimum:
-        raise _fail(owner, name, f"an integer >= {minimum}", value)
-    return value
-
-
-def _pair(owner: str, name: str, value: Any) -> tuple[float, float]:
-    if not isinstance(value, tuple | list) or len(value) != 2:
-        raise _fail(owner, name, "a pair of numbers", value)
-    return (_number(owner, name, value[0]), _number(owner, name, value[1]))
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

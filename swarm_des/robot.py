@@ -255,8 +255,8 @@ class RobotContext:
             self._resume = None
             resume.succeed()
 
-    # -- kernel side -------------------------------------------------------------------
-    def run(self, wake_delay: float) -> Any:
+    # -- kernel side: the simulation calls these; protocols never do ---------------------
+    def _process(self, wake_delay: float) -> Any:
         """The robot's simpy process: sleep, start, then tick until crashed."""
         env = self._env
         self._call("on_init", getattr(self.protocol, "on_init", _noop))
@@ -299,7 +299,7 @@ class RobotContext:
         except Exception as exc:
             raise ProtocolError.from_handler(self.id, self._env.now, name, exc) from exc
 
-    def deliver(self, sender: int, msg: Any) -> str | None:
+    def _deliver(self, sender: int, msg: Any) -> str | None:
         """Hand a message to the protocol, or return why it could not be taken."""
         if self.crashed:
             return "crashed"
@@ -318,7 +318,7 @@ class RobotContext:
             del self._timers[timer.name]
         self._call("on_timer", self._on_timer, timer.name, timer.data)
 
-    def crash(self) -> None:
+    def _crash(self) -> None:
         """Crash-stop now: cancel timers, stop moving, ignore everything from here on."""
         if self.crashed:
             return

@@ -124,7 +124,7 @@ class Simulation:
             for i in range(config.robots)
         ]
         self.protocols = [r.protocol for r in self.robots]
-        receivers.extend(r.deliver for r in self.robots)
+        receivers.extend(r._deliver for r in self.robots)
         self._start()
 
     def _initial_positions(self, positions: Any) -> np.ndarray:
@@ -157,10 +157,10 @@ class Simulation:
         lo, hi = self.config.dormant
         wake = self.rngs.subsystem("dormant").uniform(lo, hi, self.config.robots)
         for robot, delay in zip(self.robots, wake.tolist(), strict=True):
-            self.env.process(robot.run(delay))
+            self.env.process(robot._process(delay))
         for crash in self.config.faults.crashes:
             robot = self.robots[crash.robot]
-            ScheduledEvent(self.env, crash.time, lambda _e, r=robot: r.crash())
+            ScheduledEvent(self.env, crash.time, lambda _e, r=robot: r._crash())
         if self.config.snapshot_interval is not None:
             self._snapshot_loop(self.config.snapshot_interval)
 

@@ -21,11 +21,32 @@ from swarm_des.world import Neighbour, Wall
 
 __all__ = [
     "FakeContext",
+    "FakeTimer",
     "check_counters",
     "latency_specs",
     "radio_configs",
     "swarm_configs",
 ]
+
+
+@dataclass(eq=False)
+class FakeTimer:
+    """What :meth:`FakeContext.set_timer` returns: the kernel ``Timer``'s surface.
+
+    ``cancel`` stops it, as the real handle does: the fake context forgets the timer.
+    """
+
+    name: str
+    data: Any
+    due: float
+    cancelled: bool = False
+    owner: FakeContext | None = field(default=None, repr=False)
+
+    def cancel(self) -> None:
+        """Stop the timer from firing (idempotent)."""
+        self.cancelled = True
+        if self.owner is not None and self.owner.handles.get(self.name) is self:
+            self.owner.cancel_timer(self.name)
 
 
 @dataclass
@@ -59,6 +80,7 @@ class FakeContext:
     timers: dict[str, tuple[float, Any]] = field(default_factory=dict)
     records: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
     links: set[int] = field(default_factory=set)
+    handles: dict[str, FakeTimer] = field(default_factory=dict)
 
     @property
     def period(self) -> float:
@@ -81,10 +103,20 @@ class FakeContext:
         self.broadcasts.append(msg)
         return len(self.neighbours)
 
-    def set_timer(self, name: str, delay: float, data: Any = None) -> None:
+    def set_timer(self, name: str, delay: float, data: Any = None) -> FakeTimer:
+        if not delay >= 0:
+            raise ValueError(f"robot {self.id}: timer {name!r} delay must be >= 0; got {delay!r}")
+        old = self.handles.get(name)
+        if old is not None:
+            old.cancelled = True  # a timer set again replaces the pending one, as in the kernel
         self.timers[name] = (self.now + delay, data)
+        handle = self.handles[name] = FakeTimer(name, data, self.now + delay, owner=self)
+        return handle
 
     def cancel_timer(self, name: str) -> bool:
+        handle = self.handles.pop(name, None)
+        if handle is not None:
+            handle.cancelled = True
         return self.timers.pop(name, None) is not None
 
     def has_timer(self, name: str) -> bool:

@@ -25,7 +25,6 @@ line's left is its low end; a loop is walked counter-clockwise to the right (spe
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
@@ -42,6 +41,7 @@ from protocols.aggregation.messages import (
     slot_bit,
 )
 from protocols.aggregation.protocol import BROKEN, AggregationParams, AggregationProtocol
+from protocols.base import Context
 
 __all__ = ["ChainAggregation"]
 
@@ -66,7 +66,7 @@ class ChainAggregation(AggregationProtocol):
         self.gain = 2.0 / params.spacing  # proportional gains, per second, capped by speed
 
     # ---- state --------------------------------------------------------------------------
-    def _leave_group(self, ctx: Any) -> None:
+    def _leave_group(self, ctx: Context) -> None:
         super()._leave_group(ctx)
         self.cl = self.cr = -1
         self.claims.clear()
@@ -75,7 +75,7 @@ class ChainAggregation(AggregationProtocol):
         self.key_since.clear()
         self.slot_dir = None
 
-    def _set_keys(self, ctx: Any, left: int, right: int) -> None:
+    def _set_keys(self, ctx: Context, left: int, right: int) -> None:
         self.cl, self.cr = left, right
         now = ctx.now
         self.key_seen = {j: now for j in (left, right) if j >= 0}
@@ -83,7 +83,7 @@ class ChainAggregation(AggregationProtocol):
         if self.state == CHAIN:
             self._update_links(ctx, [j for j in (left, right) if j >= 0])
 
-    def _become_chain(self, ctx: Any, left: int, right: int) -> None:
+    def _become_chain(self, ctx: Context, left: int, right: int) -> None:
         ctx.record("chain_insert", left=left, right=right)
         self.state = CHAIN
         self.chain |= slot_bit(ctx.id, self.k, ctx.config.robots)
@@ -118,7 +118,7 @@ class ChainAggregation(AggregationProtocol):
 
     _now = 0.0
 
-    def _member_hears(self, ctx: Any, s: int, b: Beacon) -> None:
+    def _member_hears(self, ctx: Context, s: int, b: Beacon) -> None:
         super()._member_hears(ctx, s, b)
         if self.state == CHAIN and b.state == CHAIN and b.group is not None:
             if b.group.gid == self.gid:
@@ -141,7 +141,7 @@ class ChainAggregation(AggregationProtocol):
         k = self.key_k.get(s, -1)
         return b.k > k or (b.k == k and b.state in (ACTIVE, DORMANT))
 
-    def _adopt_neighbour(self, ctx: Any, m: int, left: int, right: int, k: int) -> None:
+    def _adopt_neighbour(self, ctx: Context, m: int, left: int, right: int, k: int) -> None:
         """Take ``m`` in if it claims to sit in my slot (beacon or Insert; idempotent)."""
         me = ctx.id
         changed = False
@@ -159,14 +159,14 @@ class ChainAggregation(AggregationProtocol):
             self._set_keys(ctx, self.cl, self.cr)
             self.key_k[m] = k
 
-    def _on_insert(self, ctx: Any, s: int, m: Insert) -> None:
+    def _on_insert(self, ctx: Context, s: int, m: Insert) -> None:
         if self.state == CHAIN and m.gid == self.gid:
             self.joined |= slot_bit(s, m.k, ctx.config.robots)
             self.chain |= slot_bit(s, m.k, ctx.config.robots)
             self._adopt_neighbour(ctx, s, m.left, m.right, m.k)
 
     # ---- founding -----------------------------------------------------------------------
-    def _on_founded(self, ctx: Any, partner: int) -> None:
+    def _on_founded(self, ctx: Context, partner: int) -> None:
         self.chain = self.joined  # both founders are in the chain from the start
         if self.loop:
             self._become_chain(ctx, partner, partner)
@@ -174,7 +174,7 @@ class ChainAggregation(AggregationProtocol):
             self._become_chain(ctx, -1, partner)
         self.key_k[partner] = self.partner_k
 
-    def _on_paired(self, ctx: Any, founder: int) -> None:
+    def _on_paired(self, ctx: Context, founder: int) -> None:
         if self.loop:
             self._become_chain(ctx, founder, founder)
         else:
@@ -185,7 +185,7 @@ class ChainAggregation(AggregationProtocol):
         )
 
     # ---- joining ------------------------------------------------------------------------
-    def _choose_join(self, ctx: Any, gid: int, members: list) -> tuple[int, int] | None:
+    def _choose_join(self, ctx: Context, gid: int, members: list) -> tuple[int, int] | None:
         """The open slot of ``gid`` whose destination is closest to me, if any."""
         sensed = {nb.id: np.array((nb.dx, nb.dy)) for nb in ctx.sense()}
         best: tuple[float, int, int, np.ndarray | None] | None = None
@@ -231,7 +231,7 @@ class ChainAggregation(AggregationProtocol):
             return None, None
         return 0.5 * (px + pr), None
 
-    def _accept_join(self, ctx: Any, s: int, m: JoinReq) -> tuple[int, int] | None:
+    def _accept_join(self, ctx: Context, s: int, m: JoinReq) -> tuple[int, int] | None:
         self._now = ctx.now
         if self.state != CHAIN:
             return None
@@ -245,17 +245,17 @@ class ChainAggregation(AggregationProtocol):
         self.claims[_RIGHT_SLOT] = (s, ctx.now)
         return (ctx.id, self.cr)
 
-    def _on_joined(self, ctx: Any, host: int, m: JoinAck) -> None:
+    def _on_joined(self, ctx: Context, host: int, m: JoinAck) -> None:
         self.cl, self.cr = m.left, m.right
         self.key_seen = {j: ctx.now for j in (m.left, m.right) if j >= 0}
         self.merge_since = ctx.now
 
     # ---- members ------------------------------------------------------------------------
-    def _group_neighbours(self, ctx: Any) -> list:
+    def _group_neighbours(self, ctx: Context) -> list:
         keys = (self.cl, self.cr)
         return [nb for nb in ctx.sense() if nb.id in keys]
 
-    def _member_motion(self, ctx: Any, loc: list) -> float:
+    def _member_motion(self, ctx: Context, loc: list) -> float:
         self._now = ctx.now
         now = ctx.now
         for nb in loc:
@@ -279,7 +279,7 @@ class ChainAggregation(AggregationProtocol):
             v = self._line_velocity(rel)
         return self._drive(ctx, v)
 
-    def _drive(self, ctx: Any, v: np.ndarray) -> float:
+    def _drive(self, ctx: Context, v: np.ndarray) -> float:
         speed = float(np.hypot(v[0], v[1]))
         if speed < 0.01:
             ctx.set_velocity(0.0, 0.0)
@@ -290,7 +290,7 @@ class ChainAggregation(AggregationProtocol):
         ctx.set_velocity(float(v[0]), float(v[1]))
         return self.p.moving_poll
 
-    def _merge_step(self, ctx: Any, rel: dict[int, np.ndarray]) -> float:
+    def _merge_step(self, ctx: Context, rel: dict[int, np.ndarray]) -> float:
         """Move to the slot; on arrival, insert."""
         if ctx.now - self.merge_since > self.p.merge_timeout:
             self._abandon(ctx)
@@ -326,7 +326,7 @@ class ChainAggregation(AggregationProtocol):
             return None
         return rel[end] + D * self.slot_dir
 
-    def _abandon(self, ctx: Any) -> None:
+    def _abandon(self, ctx: Context) -> None:
         ctx.record("merge_abandoned", gid=self.gid)
         self.dead[self.gid] = ctx.now
         self._leave_group(ctx)
@@ -347,7 +347,7 @@ class ChainAggregation(AggregationProtocol):
             v += 0.1 * 0.5 * (seen[0] + seen[1])
         return self.gain * 0.5 * v
 
-    def _loop_velocity(self, ctx: Any, rel: dict[int, np.ndarray]) -> np.ndarray:
+    def _loop_velocity(self, ctx: Context, rel: dict[int, np.ndarray]) -> np.ndarray:
         D = self.p.spacing
         a, b = self.cl, self.cr
         if a not in rel or b not in rel:
@@ -363,7 +363,7 @@ class ChainAggregation(AggregationProtocol):
             v = -rules.unit(near) * max(speed, 0.2)
         return v
 
-    def _closest_non_key(self, ctx: Any) -> np.ndarray | None:
+    def _closest_non_key(self, ctx: Context) -> np.ndarray | None:
         fresh = ctx.now - self.p.beacon_stale
         best = None
         for nb in ctx.sense():
@@ -378,7 +378,7 @@ class ChainAggregation(AggregationProtocol):
                 best = (nb.dist, np.array((nb.dx, nb.dy)))
         return None if best is None else best[1]
 
-    def _leave_heading(self, ctx: Any) -> float | None:
+    def _leave_heading(self, ctx: Context) -> float | None:
         """Loop members leave outward (spec 6): ``rot90ccw(p_left - p_right)``."""
         if not self.loop or self.cl < 0 or self.cl == self.cr:
             return None

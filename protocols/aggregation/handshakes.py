@@ -31,6 +31,7 @@ from protocols.aggregation.messages import (
     make_gid,
     slot_bit,
 )
+from protocols.base import Context
 
 __all__ = ["HandshakeMixin"]
 
@@ -44,7 +45,7 @@ class HandshakeMixin:
     state: int
 
     # ---- free robots ---------------------------------------------------------------------
-    def _become_active(self, ctx: Any) -> None:
+    def _become_active(self, ctx: Context) -> None:
         self.state = ACTIVE
         self.pending = -1
         self.pending_gid = -1
@@ -55,7 +56,7 @@ class HandshakeMixin:
         if v[0] == 0.0 and v[1] == 0.0:
             self._random_heading(ctx)
 
-    def _survey(self, ctx: Any) -> tuple[dict[int, list[tuple[float, int, Beacon]]], list]:
+    def _survey(self, ctx: Context) -> tuple[dict[int, list[tuple[float, int, Beacon]]], list]:
         """Groups and free robots around me, from sensing and fresh beacons."""
         now = ctx.now
         fresh = now - self.p.beacon_stale
@@ -85,7 +86,7 @@ class HandshakeMixin:
                 best = (gid, size)
         return best
 
-    def _notify_smaller(self, ctx: Any, groups: dict, winner: int, size_w: int) -> None:
+    def _notify_smaller(self, ctx: Context, groups: dict, winner: int, size_w: int) -> None:
         """Ask the groups smaller than ``winner`` to disband (a free robot sees both)."""
         now = ctx.now
         for gid in sorted(groups):
@@ -97,7 +98,7 @@ class HandshakeMixin:
                 self.notified[gid] = now
                 ctx.send(min(members)[1], Disband(gid, winner, size_w, size))
 
-    def _free_decide(self, ctx: Any) -> None:
+    def _free_decide(self, ctx: Context) -> None:
         if self.state != ACTIVE or ctx.now - self.last_heard > self.p.beacon_stale:
             return  # nobody heard recently: nothing to decide (and no sensing to pay for)
         groups, free = self._survey(ctx)
@@ -121,14 +122,14 @@ class HandshakeMixin:
             self._await(ctx, PAIRING, j, -1)
             ctx.send(j, PairReq(self.k))
 
-    def _await(self, ctx: Any, state: int, target: int, gid: int) -> None:
+    def _await(self, ctx: Context, state: int, target: int, gid: int) -> None:
         self.state = state
         self.pending = target
         self.pending_gid = gid
         ctx.set_timer("handshake", self.p.handshake_timeout, target)
 
     # ---- pairing -------------------------------------------------------------------------
-    def _closest_free(self, ctx: Any, include: int) -> int:
+    def _closest_free(self, ctx: Context, include: int) -> int:
         fresh = ctx.now - self.p.beacon_stale
         best = (math.inf, -1)
         for nb in ctx.sense():
@@ -140,7 +141,7 @@ class HandshakeMixin:
                 best = (nb.dist, nb.id)
         return best[1]
 
-    def _on_pair_req(self, ctx: Any, s: int, m: PairReq) -> None:
+    def _on_pair_req(self, ctx: Context, s: int, m: PairReq) -> None:
         crossing = self.state == PAIRING and self.pending == s
         if crossing and ctx.id > s:
             return  # crossing requests: the lower id founds; wait for its ack
@@ -152,7 +153,7 @@ class HandshakeMixin:
             return
         self._found(ctx, s, m.k)
 
-    def _found(self, ctx: Any, partner: int, partner_k: int) -> None:
+    def _found(self, ctx: Context, partner: int, partner_k: int) -> None:
         n = ctx.config.robots
         self.counter += 1
         self.k += 1
@@ -170,7 +171,7 @@ class HandshakeMixin:
         self._on_founded(ctx, partner)
         ctx.send(partner, ack)
 
-    def _on_pair_ack(self, ctx: Any, s: int, m: PairAck) -> None:
+    def _on_pair_ack(self, ctx: Context, s: int, m: PairAck) -> None:
         if self.state == PAIRING and self.pending == s and m.k == self.k:
             self._adopt(m.group)
             self._become_member(ctx)
@@ -178,12 +179,12 @@ class HandshakeMixin:
         else:
             ctx.send(s, Leave(m.group.gid, m.k))
 
-    def _on_pair_nack(self, ctx: Any, s: int, m: PairNack) -> None:
+    def _on_pair_nack(self, ctx: Context, s: int, m: PairNack) -> None:
         if self.state == PAIRING and self.pending == s:
             self._become_active(ctx)
 
     # ---- joining -------------------------------------------------------------------------
-    def _on_join_req(self, ctx: Any, s: int, m: JoinReq) -> None:
+    def _on_join_req(self, ctx: Context, s: int, m: JoinReq) -> None:
         if self.state not in _IN_GROUP or m.gid != self.gid:
             ctx.send(s, JoinNack(m.gid))
             return
@@ -194,7 +195,7 @@ class HandshakeMixin:
         self.joined |= slot_bit(s, m.k, ctx.config.robots)
         ctx.send(s, JoinAck(self.group_info(), m.k, slot[0], slot[1]))
 
-    def _on_join_ack(self, ctx: Any, s: int, m: JoinAck) -> None:
+    def _on_join_ack(self, ctx: Context, s: int, m: JoinAck) -> None:
         current = self.pending == s and m.group.gid == self.pending_gid and m.k == self.k
         if self.state == JOINING and current:
             if self._is_dead(m.group.gid, ctx.now):
@@ -207,15 +208,15 @@ class HandshakeMixin:
         else:
             ctx.send(s, Leave(m.group.gid, m.k))
 
-    def _on_join_nack(self, ctx: Any, s: int, m: JoinNack) -> None:
+    def _on_join_nack(self, ctx: Context, s: int, m: JoinNack) -> None:
         if self.state == JOINING and self.pending == s:
             self._become_active(ctx)
 
-    def _on_leave(self, ctx: Any, s: int, m: Leave) -> None:
+    def _on_leave(self, ctx: Context, s: int, m: Leave) -> None:
         if self.state in _IN_GROUP and m.gid == self.gid:
             self.left |= self.joined & slot_bit(s, m.k, ctx.config.robots)
 
-    def _become_member(self, ctx: Any) -> None:
+    def _become_member(self, ctx: Context) -> None:
         ctx.cancel_timer("handshake")
         ctx.cancel_timer("wake")
         ctx.cancel_timer("wall")

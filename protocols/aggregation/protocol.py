@@ -62,7 +62,8 @@ from protocols.aggregation.messages import (
     slot_bit,
     slots_upto,
 )
-from protocols.base import Protocol
+from protocols.base import Context, Protocol
+from swarm_des.validate import check_fields
 
 __all__ = ["AggregationParams", "AggregationProtocol", "FORMATIONS"]
 
@@ -138,15 +139,17 @@ class AggregationParams:
     wall_deviation: bool = True
 
     def __post_init__(self) -> None:
-        if self.formation not in FORMATIONS:
-            raise ValueError(
-                f"AggregationParams.formation: must be one of {FORMATIONS}; got {self.formation!r}"
-            )
-        for name in ("spacing", "beacon_period", "handshake_timeout", "grace", "lost_after"):
-            if not getattr(self, name) > 0:
-                raise ValueError(
-                    f"AggregationParams.{name}: must be > 0; got {getattr(self, name)!r}"
-                )
+        check_fields(
+            self,
+            choices={"formation": FORMATIONS},
+            positive=(
+                "spacing", "beacon_period", "member_beacon_period", "beacon_stale",
+                "silent_after", "handshake_timeout", "merge_timeout", "group_life",
+                "lost_after", "grace", "settled_poll", "moving_poll",
+            ),
+            non_negative=("spring_gain", "dead_zone", "tolerance", "join_bonus", "dead_memory"),
+            flags=("wall_deviation",),
+        )  # fmt: skip
 
 
 class AggregationProtocol(HandshakeMixin, Protocol):
@@ -252,23 +255,23 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         return t is not None and now - t < self.p.dead_memory
 
     # ---- kernel handlers -----------------------------------------------------------------
-    def on_init(self, ctx: Any) -> None:
+    def on_init(self, ctx: Context) -> None:
         """Still asleep: start moving straight on a random heading."""
         self._random_heading(ctx)
         ctx.set_state("dormant")
 
-    def on_start(self, ctx: Any) -> None:
+    def on_start(self, ctx: Context) -> None:
         """Wake up (kernel dormant timer over): become active, start beaconing."""
         self._become_active(ctx)
         ctx.set_timer("beacon", float(ctx.rng.random()) * self.p.beacon_period)
 
-    def on_message(self, ctx: Any, sender: int, msg: Any) -> None:
+    def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
         """Dispatch by message type."""
         handler = self._dispatch.get(type(msg))
         if handler is not None:
             handler(ctx, sender, msg)
 
-    def on_timer(self, ctx: Any, name: str, data: Any) -> None:
+    def on_timer(self, ctx: Context, name: str, data: Any) -> None:
         """Beacons, wake-up from dormancy, handshake time-outs, wall bounces, polling."""
         if name == "beacon":
             self._beacon(ctx)
@@ -291,7 +294,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         else:
             self._on_other_timer(ctx, name, data)
 
-    def on_tick(self, ctx: Any) -> None:
+    def on_tick(self, ctx: Context) -> None:
         """Members only (free and dormant robots pause their ticks)."""
         if self.state not in _IN_GROUP:
             ctx.pause_ticks()
@@ -323,7 +326,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         g = self.group_info() if self.state in _IN_GROUP else None
         return Beacon(self.state, self.seed, self.k, g)
 
-    def _beacon(self, ctx: Any) -> None:
+    def _beacon(self, ctx: Context) -> None:
         ctx.broadcast(self._beacon_msg())
         self.beacons_sent += 1
         if self.state in _IN_GROUP and self.beacons_sent % 4 == 0:
@@ -340,7 +343,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         for j in [j for j, (t, _b) in self.table.items() if t < old]:
             del self.table[j]
 
-    def _on_beacon(self, ctx: Any, s: int, b: Beacon) -> None:
+    def _on_beacon(self, ctx: Context, s: int, b: Beacon) -> None:
         now = ctx.now
         self.table[s] = (now, b)
         self.last_heard = now
@@ -353,7 +356,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         elif st == DORMANT and b.state in _IN_GROUP:
             self._dormant_repel(ctx)
 
-    def _member_hears(self, ctx: Any, s: int, b: Beacon) -> None:
+    def _member_hears(self, ctx: Context, s: int, b: Beacon) -> None:
         n = ctx.config.robots
         g = b.group
         if g is not None and g.gid == self.gid:
@@ -382,7 +385,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
             if mine < (g.size, g.gid) and not self.dominant:
                 self._disband(ctx, g.gid, g.size)
 
-    def _silent_repair(self, ctx: Any) -> None:
+    def _silent_repair(self, ctx: Context) -> None:
         """Presume crashed the robots sensed on two checks in a row but not heard for long.
 
         Such a robot's slots are tombstoned and its id joins the ``mute`` set, so the stage
@@ -409,7 +412,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         self.suspects = suspects
 
     # ---- leaving and disbanding ----------------------------------------------------------
-    def _on_disband(self, ctx: Any, s: int, m: Disband) -> None:
+    def _on_disband(self, ctx: Context, s: int, m: Disband) -> None:
         now = ctx.now
         self.dead[m.gid] = now
         self.table.pop(s, None)
@@ -427,7 +430,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         elif self.state in (PAIRING, JOINING) and self.pending_gid == m.gid:
             self._become_active(ctx)
 
-    def _disband(self, ctx: Any, winner: int, size_winner: int) -> None:
+    def _disband(self, ctx: Context, winner: int, size_winner: int) -> None:
         """Start the disband flood of my own group and go dormant."""
         self.disbands_started += 1
         self.disbanded.append(self.gid)
@@ -436,19 +439,19 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         ctx.broadcast(Disband(self.gid, winner, size_winner, self.size_estimate))
         self._go_dormant(ctx)
 
-    def _dissolve(self, ctx: Any) -> None:
+    def _dissolve(self, ctx: Context) -> None:
         """My group has no other live member: drop it quietly and look again."""
         self.dead[self.gid] = ctx.now
         self._leave_group(ctx)
         self._become_active(ctx)
 
-    def _leave_lost(self, ctx: Any) -> None:
+    def _leave_lost(self, ctx: Context) -> None:
         """No same-group neighbour for a while (spec 11.5.5): leave singly, go dormant."""
         ctx.record("lost", gid=self.gid)
         self.dead[self.gid] = ctx.now
         self._go_dormant(ctx)
 
-    def _leave_group(self, ctx: Any) -> None:
+    def _leave_group(self, ctx: Context) -> None:
         for j in sorted(self.links):
             ctx.unlink(j)
         self.links.clear()
@@ -456,7 +459,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         ctx.cancel_timer("poll")
         self._clear_group()
 
-    def _go_dormant(self, ctx: Any, heading: float | None = None) -> None:
+    def _go_dormant(self, ctx: Context, heading: float | None = None) -> None:
         if heading is None and self.state in _IN_GROUP:
             heading = self._leave_heading(ctx)
         self._leave_group(ctx)
@@ -473,7 +476,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         ctx.set_timer("wake", float(ctx.rng.uniform(lo, hi)) if hi > lo else lo)
 
     # ---- members -------------------------------------------------------------------------
-    def _group_neighbours(self, ctx: Any) -> list[tuple[int, float, float, float]]:
+    def _group_neighbours(self, ctx: Context) -> list[tuple[int, float, float, float]]:
         """Sensed robots whose fresh beacon says they are in my group."""
         fresh = ctx.now - self.p.beacon_stale
         gid = self.gid
@@ -487,7 +490,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
                     out.append(nb)
         return out
 
-    def _detect(self, ctx: Any, size: int, n: int) -> None:
+    def _detect(self, ctx: Context, size: int, n: int) -> None:
         if self._stage_complete(size, n):
             if self.full_since is None:
                 self.full_since = ctx.now
@@ -507,7 +510,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         gone = self.mute & ~live_ids(self.joined, self.left, n)
         return n - gone.bit_count()
 
-    def _set_polling(self, ctx: Any, delay: float) -> None:
+    def _set_polling(self, ctx: Context, delay: float) -> None:
         """Next control step of a member: the next tick (``delay == 0``) or a poll timer.
 
         Members that orbit or merge need every control period; members under the spring
@@ -526,7 +529,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
             ctx.pause_ticks()
             ctx.set_timer("poll", delay)
 
-    def _update_links(self, ctx: Any, ids: list[int]) -> None:
+    def _update_links(self, ctx: Context, ids: list[int]) -> None:
         new = set(ids)
         for j in sorted(self.links - new):
             ctx.unlink(j)
@@ -535,11 +538,11 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         self.links = new
 
     # ---- motion --------------------------------------------------------------------------
-    def _random_heading(self, ctx: Any) -> None:
+    def _random_heading(self, ctx: Context) -> None:
         h = float(ctx.rng.uniform(-np.pi, np.pi))
         ctx.set_velocity(*rules.heading_vector(h, ctx.config.speed))
 
-    def _dormant_repel(self, ctx: Any) -> None:
+    def _dormant_repel(self, ctx: Context) -> None:
         """Dormant robots head away from the closest member of the largest group heard."""
         groups, _free = self._survey(ctx)
         if not groups:
@@ -554,7 +557,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         if self.p.wall_deviation:
             self._schedule_wall(ctx)
 
-    def _schedule_wall(self, ctx: Any) -> None:
+    def _schedule_wall(self, ctx: Context) -> None:
         vx, vy = ctx.velocity
         horizon = self.p.beacon_period
         for w in ctx.sense_walls():
@@ -565,7 +568,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
                     ctx.set_timer("wall", t + 1e-4)
                     return
 
-    def _wall_bounce(self, ctx: Any) -> None:
+    def _wall_bounce(self, ctx: Context) -> None:
         if self.state in _IN_GROUP:
             return
         walls = ctx.sense_walls()
@@ -581,7 +584,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         v = rules.deviate_from_normal(v, n)
         ctx.set_velocity(float(v[0]), float(v[1]))
 
-    def _member_motion(self, ctx: Any, loc: list) -> float:
+    def _member_motion(self, ctx: Context, loc: list) -> float:
         """Network rule (spec 3.1 physics); returns the delay to the next control step."""
         self._update_links(ctx, [nb.id for nb in loc])
         speed = ctx.config.speed
@@ -604,29 +607,29 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         return self.p.moving_poll
 
     # ---- formation hooks (network defaults; the chain formations override them) ---------------
-    def _choose_join(self, ctx: Any, gid: int, members: list) -> tuple[int, int] | None:
+    def _choose_join(self, ctx: Context, gid: int, members: list) -> tuple[int, int] | None:
         """(host, side) to ask for a seat in ``gid``: the closest member."""
         return min(members)[1], 0
 
-    def _accept_join(self, ctx: Any, s: int, m: JoinReq) -> tuple[int, int] | None:
+    def _accept_join(self, ctx: Context, s: int, m: JoinReq) -> tuple[int, int] | None:
         """Host side of a join: the slot granted, or None to refuse."""
         return (-1, -1)
 
-    def _on_founded(self, ctx: Any, partner: int) -> None:
+    def _on_founded(self, ctx: Context, partner: int) -> None:
         """I founded a group with ``partner``."""
 
-    def _on_paired(self, ctx: Any, founder: int) -> None:
+    def _on_paired(self, ctx: Context, founder: int) -> None:
         """``founder`` accepted my pairing request."""
 
-    def _on_joined(self, ctx: Any, host: int, m: JoinAck) -> None:
+    def _on_joined(self, ctx: Context, host: int, m: JoinAck) -> None:
         """``host`` granted me a seat."""
 
-    def _on_insert(self, ctx: Any, s: int, m: Insert) -> None:
+    def _on_insert(self, ctx: Context, s: int, m: Insert) -> None:
         """A merger took its slot next to me (line and loop only)."""
 
-    def _leave_heading(self, ctx: Any) -> float | None:
+    def _leave_heading(self, ctx: Context) -> float | None:
         """Heading of a member leaving on a disband (None: random)."""
         return None
 
-    def _on_other_timer(self, ctx: Any, name: str, data: Any) -> None:
+    def _on_other_timer(self, ctx: Context, name: str, data: Any) -> None:
         """Formation-specific timers."""

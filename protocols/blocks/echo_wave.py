@@ -25,8 +25,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from protocols.base import Context
 from protocols.blocks.reliable import ReliableLinks
-from swarm_des.robot import RobotContext
 
 __all__ = ["EchoWave", "Probe", "WaveEcho"]
 
@@ -65,6 +65,12 @@ class EchoWave:
     no_wave : int or tuple
         The wave number before the first wave. Wave numbers only need to be ordered:
         with several possible roots, ``(counter, root id)`` keeps every wave distinct.
+    neighbours : tuple of int, optional
+        The robots the waves travel to. A robot usually learns them only when it wakes:
+        then leave them out here and assign :attr:`neighbours` before the first wave. A
+        wave refuses to start or join while they are unknown (``None``): with none at all
+        the root would decide at once, counting only itself. Pass ``()`` for a robot that
+        really is alone.
 
     Notes
     -----
@@ -95,14 +101,15 @@ class EchoWave:
     def __init__(
         self,
         links: ReliableLinks,
-        vote: Callable[[RobotContext, int, Any], bool],
-        decide: Callable[[RobotContext, int, Any, bool], None],
+        vote: Callable[[Context, int, Any], bool],
+        decide: Callable[[Context, int, Any, bool], None],
         no_wave: Any = -1,
+        neighbours: tuple[int, ...] | None = None,
     ) -> None:
         self.links = links
         self.vote = vote
         self.decide = decide
-        self.neighbours: tuple[int, ...] = ()
+        self.neighbours: tuple[int, ...] | None = neighbours
         self.no_wave = no_wave
         self.k: Any = no_wave
         self.count = 0  # robots that voted in our subtree (at the root: in the wave)
@@ -124,7 +131,7 @@ class EchoWave:
         """Whether this robot deferred its vote in the current wave and has not cast it."""
         return not self.voted and self.active  # (asked on every message: cheap test first)
 
-    def cast(self, ctx: RobotContext, ok: bool) -> None:
+    def cast(self, ctx: Context, ok: bool) -> None:
         """Cast the deferred vote of the current wave."""
         if not self.awaiting_vote:
             raise RuntimeError(f"robot {ctx.id}: no deferred vote to cast in wave {self.k}")
@@ -132,13 +139,13 @@ class EchoWave:
         self.ok = self.ok and ok
         self._maybe_finish(ctx)
 
-    def start(self, ctx: RobotContext, k: Any, payload: Any) -> None:
+    def start(self, ctx: Context, k: Any, payload: Any) -> None:
         """Start wave ``k`` as root (k must exceed every earlier wave)."""
         self._leave(ctx)
         self.is_root = True
         self._join(ctx, k, payload, parent=-1)
 
-    def _leave(self, ctx: RobotContext) -> None:
+    def _leave(self, ctx: Context) -> None:
         """Fail the wave we are still in, if any: a newer one takes us."""
         if not self.active:
             return
@@ -148,7 +155,12 @@ class EchoWave:
         else:
             self.links.send(ctx, self.parent, WaveEcho(self.k, False, True))
 
-    def _join(self, ctx: RobotContext, k: Any, payload: Any, parent: int) -> None:
+    def _join(self, ctx: Context, k: Any, payload: Any, parent: int) -> None:
+        if self.neighbours is None:
+            raise RuntimeError(
+                f"robot {ctx.id}: EchoWave.neighbours unknown in wave {k}; pass them at "
+                "construction or assign them before the first wave"
+            )
         self.k, self.payload, self.parent = k, payload, parent
         self.count = 1
         self.pending = {j for j in self.neighbours if j != parent}
@@ -160,7 +172,7 @@ class EchoWave:
             self.links.send(ctx, j, Probe(k, payload))
         self._maybe_finish(ctx)
 
-    def handle(self, ctx: RobotContext, sender: int, msg: Any) -> bool:
+    def handle(self, ctx: Context, sender: int, msg: Any) -> bool:
         """Process a wave message (already unwrapped by the links); False if not ours."""
         if isinstance(msg, Probe):
             if msg.k > self.k:
@@ -181,16 +193,16 @@ class EchoWave:
             return True
         return False
 
-    def drop(self, ctx: RobotContext, j: int) -> None:
+    def drop(self, ctx: Context, j: int) -> None:
         """Neighbour j is presumed crashed: stop waiting for it. If it owed us an echo, its
         subtree's votes are lost, so this wave fails (the root retries without it)."""
-        self.neighbours = tuple(k for k in self.neighbours if k != j)
+        self.neighbours = tuple(k for k in self.neighbours or () if k != j)
         if self.active and j in self.pending:
             self.pending.discard(j)
             self.ok = False
             self._maybe_finish(ctx)
 
-    def _maybe_finish(self, ctx: RobotContext) -> None:
+    def _maybe_finish(self, ctx: Context) -> None:
         if self.echoed:
             return
         # a known failure goes up at once; a success needs every vote and every echo

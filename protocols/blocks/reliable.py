@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from swarm_des.robot import RobotContext
+from protocols.base import Context
 
 __all__ = ["Ack", "Data", "ReliableLinks"]
 
@@ -53,14 +53,14 @@ class ReliableLinks:
         self._seen: dict[int, set[int]] = {}
         self.retransmissions = 0
 
-    def send(self, ctx: RobotContext, to: int, payload: Any) -> None:
+    def send(self, ctx: Context, to: int, payload: Any) -> None:
         """Send ``payload`` to neighbour ``to`` until it is acknowledged."""
         seq = self._next_seq.get(to, 0)
         self._next_seq[to] = seq + 1
         self._pending.setdefault(to, {})[seq] = (ctx.now, payload)
         ctx.send(to, Data(seq, payload))
 
-    def receive(self, ctx: RobotContext, sender: int, msg: Any) -> Any | None:
+    def receive(self, ctx: Context, sender: int, msg: Any) -> Any | None:
         """Handle a link frame; return a payload that is new, else None."""
         if isinstance(msg, Ack):
             pending = self._pending.get(sender)
@@ -76,7 +76,7 @@ class ReliableLinks:
         seen.add(msg.seq)
         return msg.payload
 
-    def retransmit(self, ctx: RobotContext) -> None:
+    def retransmit(self, ctx: Context) -> None:
         """Resend every frame unacknowledged for longer than the time-out."""
         now = ctx.now
         for to in sorted(self._pending):

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from swarm_des.robot import RobotContext
+from protocols.base import Context
 
 __all__ = ["RingAck", "RingRelay", "RingToken"]
 
@@ -85,7 +85,7 @@ class RingRelay:
         """Name of the retransmission timer (route ``on_timer`` calls with it here)."""
         return self._timer
 
-    def start(self, ctx: RobotContext, right: int, kind: str, value: float = 0.0) -> RingToken:
+    def start(self, ctx: Context, right: int, kind: str, value: float = 0.0) -> RingToken:
         """Start a new wave as its initiator."""
         self.started += 1
         token = RingToken(self.channel, ctx.id, self.started, kind, 0, value, True)
@@ -93,19 +93,19 @@ class RingRelay:
         self.forward(ctx, right, token)
         return token
 
-    def forward(self, ctx: RobotContext, right: int, token: RingToken) -> None:
+    def forward(self, ctx: Context, right: int, token: RingToken) -> None:
         """Pass ``token`` to ``right`` and keep it until acknowledged."""
         self.pending = token
         ctx.send(right, token)
         ctx.set_timer(self._timer, self.rto)
 
-    def retransmit(self, ctx: RobotContext, right: int) -> None:
+    def retransmit(self, ctx: Context, right: int) -> None:
         """Timer fired: resend the pending token to the current right neighbour."""
         if self.pending is not None:
             ctx.send(right, self.pending)
             ctx.set_timer(self._timer, self.rto)
 
-    def receive(self, ctx: RobotContext, sender: int, msg: object) -> RingToken | None:
+    def receive(self, ctx: Context, sender: int, msg: object) -> RingToken | None:
         """Handle a token or an ack of this channel; return a token to act on, else None.
 
         A returned token has ``hops`` already counting this robot. The initiator gets its

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from protocols.base import Protocol
-from swarm_des.robot import RobotContext
+from protocols.base import Context, Protocol
 
 __all__ = ["StageProtocol"]
 
@@ -30,14 +29,22 @@ class StageProtocol(Protocol):
         if stage is not None:
             self.stage = stage
 
-    def on_start(self, ctx: RobotContext) -> None:
+    @property
+    def hop_pending(self) -> bool:
+        """Whether the stage's last wave hop still waits for its acknowledgement.
+
+        A mission must not close a stage before then: closing cancels the retransmission.
+        """
+        return bool(getattr(self.stage, "hop_pending", False))
+
+    def on_start(self, ctx: Context) -> None:
         self.stage.start(ctx)
 
-    def on_tick(self, ctx: RobotContext) -> None:
+    def on_tick(self, ctx: Context) -> None:
         self.stage.tick(ctx)
 
-    def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+    def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
         self.stage.message(ctx, sender, msg)
 
-    def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
+    def on_timer(self, ctx: Context, name: str, data: Any) -> None:
         self.stage.timer(ctx, name, data)

@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 
 from protocols import rules
+from protocols.base import Context
 from protocols.consensus.protocol import ConsensusParams, ConsensusRobot
 from protocols.rules import loop_consistent
-from swarm_des.robot import RobotContext
 
 __all__ = ["ArcCounter", "ArcReport", "LoopRobot"]
 
@@ -110,7 +110,7 @@ class LoopRobot(ConsensusRobot):
             return -1
         return (self.committed + self.order) % self.params.decisions
 
-    def _find_neighbours(self, ctx: RobotContext) -> tuple[int, ...]:
+    def _find_neighbours(self, ctx: Context) -> tuple[int, ...]:
         return (self.left, self.right)
 
     def _may_lead_waves(self) -> bool:
@@ -119,7 +119,7 @@ class LoopRobot(ConsensusRobot):
     def _fallback_allowed(self) -> bool:
         return True  # arc counts stop at d: the fallback is how loop waves start
 
-    def _new_estimator(self, ctx: RobotContext) -> Any:
+    def _new_estimator(self, ctx: Context) -> Any:
         return ArcCounter(self.params.decisions, self.left, self.right, self.roles)
 
     def _rows(self, nbs: tuple[int, ...]) -> list[np.ndarray]:

@@ -32,12 +32,13 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from protocols import rules
-from protocols.base import Protocol
+from protocols.base import Context, Protocol
+from protocols.blocks.announce import Announce
 from protocols.blocks.echo_wave import EchoWave
 from protocols.blocks.groupsize import GroupReport, GroupTree
 from protocols.blocks.reliable import ReliableLinks
 from protocols.blocks.silence import SilenceWatch
-from swarm_des.robot import RobotContext
+from swarm_des.validate import check_fields
 
 __all__ = ["NO_WAVE", "Commit", "ConsensusParams", "ConsensusRobot", "State"]
 
@@ -121,10 +122,17 @@ class ConsensusParams:
     silence: float = 3.0
 
     def __post_init__(self) -> None:
-        if self.decisions < 2:
-            raise ValueError(f"decisions: must be >= 2, got {self.decisions}")
-        if self.host_weight not in ("group", "one"):
-            raise ValueError(f"host_weight: must be 'group' or 'one', got {self.host_weight!r}")
+        check_fields(
+            self,
+            integers={"decisions": 2, "heartbeat": 1, "root": 0},
+            choices={"host_weight": ("group", "one")},
+            positive=("rto", "wave_fallback"),
+            non_negative=("fresh", "wave_backoff", "patience", "silence"),
+            fractions=("wave_quorum",),
+            flags=(
+                "tie_break", "eager_groups", "push_majority", "eager_update", "senior_leader",
+            ),
+        )  # fmt: skip
 
 
 class State(NamedTuple):
@@ -230,14 +238,14 @@ class ConsensusRobot(Protocol):
         self._next_wave = 0.0
         self._failed_waves = 0  # our own waves that failed in a row (the backoff doubles)
         self._settled_since = math.inf
-        self._heard_commit: set[int] = set()
+        self.news = Announce()  # the commit, told to every neighbour
         self.tree: GroupTree | None = None
         self.silence = SilenceWatch(params.silence)  # neighbours presumed crashed
         self.links = ReliableLinks(params.rto)
         self.wave = EchoWave(self.links, self._vote, self._decide, no_wave=NO_WAVE)
 
     # -- life cycle ---------------------------------------------------------------------
-    def on_start(self, ctx: RobotContext) -> None:
+    def on_start(self, ctx: Context) -> None:
         self.me = ctx.id
         self.neighbours = self._find_neighbours(ctx)
         self.wave.neighbours = self.neighbours
@@ -254,7 +262,7 @@ class ConsensusRobot(Protocol):
         ctx.set_state(f"d{self.decision}")
         self._broadcast(ctx)
 
-    def on_tick(self, ctx: RobotContext) -> None:
+    def on_tick(self, ctx: Context) -> None:
         self.links.retransmit(ctx)
         if self.committed >= 0:
             self._spread_commit(ctx)
@@ -271,13 +279,13 @@ class ConsensusRobot(Protocol):
             self._broadcast(ctx)
 
     # -- messages -----------------------------------------------------------------------
-    def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+    def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
         if self.silence.heard(sender, ctx.now):
             self._readmit(ctx, sender)
         if isinstance(msg, State):
             self._on_state(ctx, sender, msg)
         elif isinstance(msg, Commit):
-            self._heard_commit.add(sender)
+            self.news.heard_from(sender)
             if self.committed < 0:
                 self._commit(ctx, msg.k, msg.decision)
         else:
@@ -285,7 +293,7 @@ class ConsensusRobot(Protocol):
             if payload is not None:
                 self.wave.handle(ctx, sender, payload)
 
-    def _on_state(self, ctx: RobotContext, j: int, msg: State) -> None:
+    def _on_state(self, ctx: Context, j: int, msg: State) -> None:
         # the hottest path of a run (every copy of every state message): attribute
         # look-ups are hoisted into locals, the common "nothing to do" cases exit early
         if self.committed >= 0:
@@ -383,7 +391,7 @@ class ConsensusRobot(Protocol):
             return True
         return False
 
-    def _broadcast(self, ctx: RobotContext) -> None:
+    def _broadcast(self, ctx: Context) -> None:
         assert self.tree is not None and self.p is not None
         self._refresh_tree()
         self._seq += 1
@@ -399,7 +407,7 @@ class ConsensusRobot(Protocol):
         self._ticks_quiet = 0
 
     # -- crash detection ----------------------------------------------------------------
-    def _drop(self, ctx: RobotContext, j: int) -> None:
+    def _drop(self, ctx: Context, j: int) -> None:
         """Presume neighbour j crashed: forget it everywhere (the rule, tree, waves)."""
         self._set_neighbours(tuple(k for k in self.neighbours if k != j))
         self.wave.drop(ctx, j)
@@ -413,7 +421,7 @@ class ConsensusRobot(Protocol):
         self._tree_dirty = self._dirty = True
         ctx.record("presumed_crashed", neighbour=j)
 
-    def _readmit(self, ctx: RobotContext, j: int) -> None:
+    def _readmit(self, ctx: Context, j: int) -> None:
         """A dropped neighbour spoke again: it was slow, not crashed."""
         self._set_neighbours(tuple(sorted((*self.neighbours, j))))
         if self.wave.active:
@@ -441,7 +449,7 @@ class ConsensusRobot(Protocol):
         """Whether the robot must not change its distribution now."""
         return self._frozen_wave > NO_WAVE or self.frozen_by_stubborn or self.committed >= 0
 
-    def _update(self, ctx: RobotContext) -> None:
+    def _update(self, ctx: Context) -> None:
         nbs = self.neighbours
         if self.stubborn is not None and self.updates >= self.stubborn[1] and not self.frozen:
             self._set_p(ctx, rules.force_option(self.p, self.stubborn[0]))
@@ -481,12 +489,12 @@ class ConsensusRobot(Protocol):
         self._set_p(ctx, new)
 
     # -- hooks a topology-specific variant overrides (see protocols.consensus.loop) ----------
-    def _find_neighbours(self, ctx: RobotContext) -> tuple[int, ...]:
+    def _find_neighbours(self, ctx: Context) -> tuple[int, ...]:
         """The robots we talk to: those sensed within radio range (a fixed network)."""
         rc = ctx.config.comm_range
         return tuple(n.id for n in ctx.sense() if n.dist <= rc)
 
-    def _new_estimator(self, ctx: RobotContext) -> Any:
+    def _new_estimator(self, ctx: Context) -> Any:
         """The group-size estimator (a leader tree on a general graph)."""
         return GroupTree(ctx.id, ctx.config.robots, self.params.senior_leader)
 
@@ -531,7 +539,7 @@ class ConsensusRobot(Protocol):
             return rules.tie_break_weight(float(rep.size), rep.decision, self.params.decisions)
         return float(rep.size)
 
-    def _set_p(self, ctx: RobotContext, new: np.ndarray) -> None:
+    def _set_p(self, ctx: Context, new: np.ndarray) -> None:
         new.flags.writeable = False  # it goes out in state messages as it is
         self.p = new
         self.version += 1
@@ -555,7 +563,7 @@ class ConsensusRobot(Protocol):
         )
 
     # -- termination --------------------------------------------------------------------
-    def _maybe_start_wave(self, ctx: RobotContext) -> None:
+    def _maybe_start_wave(self, ctx: Context) -> None:
         if self.wave.active or not self._may_lead_waves() or self.committed >= 0:
             return
         if self._frozen_wave > NO_WAVE and not self._frozen_for_a_lost_wave(ctx):
@@ -574,7 +582,7 @@ class ConsensusRobot(Protocol):
             ctx.record("wave_start", k=(count, self.me), decision=int(self._wave_value()))
             self.wave.start(ctx, (count, self.me), self._wave_value())
 
-    def _frozen_for_a_lost_wave(self, ctx: RobotContext) -> bool:
+    def _frozen_for_a_lost_wave(self, ctx: Context) -> bool:
         """Whether we, a leader, have held our argmax for another root's wave so long
         (``wave_fallback``) that its root must be gone: a root that crashed mid-wave
         leaves its yes-voters frozen for ever. Our own, newer wave then takes them over
@@ -585,7 +593,7 @@ class ConsensusRobot(Protocol):
             and ctx.now - self._frozen_since >= self.params.wave_fallback
         )
 
-    def _vote(self, ctx: RobotContext, k: tuple[int, int], decision: Any) -> bool | None:
+    def _vote(self, ctx: Context, k: tuple[int, int], decision: Any) -> bool | None:
         if self.committed >= 0 or k <= self._aborted:
             # (a failed wave's abort can overtake its probe: freezing for it would be for
             # good, since that abort has already been heard)
@@ -600,12 +608,12 @@ class ConsensusRobot(Protocol):
         self._vote_deadline = ctx.now + self.params.patience
         return None
 
-    def _freeze(self, ctx: RobotContext, k: tuple[int, int]) -> None:
+    def _freeze(self, ctx: Context, k: tuple[int, int]) -> None:
         """Hold the argmax until wave k's outcome is known (a yes vote)."""
         self._frozen_wave = k
         self._frozen_since = ctx.now
 
-    def _reconsider_vote(self, ctx: RobotContext) -> None:
+    def _reconsider_vote(self, ctx: Context) -> None:
         """Cast a deferred vote once the robot holds the wave's value (yes, and freeze),
         has settled on another (no) or has waited ``patience`` (no)."""
         wave = self.wave
@@ -617,7 +625,7 @@ class ConsensusRobot(Protocol):
         elif ctx.now >= self._vote_deadline or self.settled:
             wave.cast(ctx, False)
 
-    def _decide(self, ctx: RobotContext, k: tuple[int, int], decision: Any, ok: bool) -> None:
+    def _decide(self, ctx: Context, k: tuple[int, int], decision: Any, ok: bool) -> None:
         # a wave that reached no majority of the N robots may have run inside a partition
         # (or on stale size estimates): the robots cut off could hold another decision
         ok = ok and 2 * self.wave.count > ctx.config.robots
@@ -633,17 +641,15 @@ class ConsensusRobot(Protocol):
         self._settled_since = math.inf
         self._broadcast(ctx)
 
-    def _commit(self, ctx: RobotContext, k: tuple[int, int], decision: int) -> None:
+    def _commit(self, ctx: Context, k: tuple[int, int], decision: int) -> None:
         self.committed = decision
         self._commit_wave = k
         self.commit_time = ctx.now
         ctx.record("commit", k=k, decision=decision, own=self.decision)
         ctx.set_state(f"committed{decision}")
-        ctx.broadcast(Commit(k, decision))
+        self.news.say(ctx, Commit(k, decision))
 
-    def _spread_commit(self, ctx: RobotContext) -> None:
-        if all(j in self._heard_commit for j in self.neighbours):
+    def _spread_commit(self, ctx: Context) -> None:
+        if self.news.repeat(ctx, self.neighbours, Commit(self._commit_wave, self.committed)):
             if self.links.idle:
                 ctx.pause_ticks()  # everyone around knows: let the run go quiescent
-            return
-        ctx.broadcast(Commit(self._commit_wave, self.committed))

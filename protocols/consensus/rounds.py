@@ -24,11 +24,10 @@ from typing import Any
 import numpy as np
 
 from protocols import rules
-from protocols.base import Protocol
+from protocols.base import Context, Protocol
 from protocols.blocks.reliable import ReliableLinks
 from swarm_des.config import SwarmConfig
 from swarm_des.networks import Placement
-from swarm_des.robot import RobotContext
 
 __all__ = ["Dist", "GroupSize", "Members", "RoundsRobot", "run_rounds_sim"]
 
@@ -107,18 +106,18 @@ class RoundsRobot(Protocol):
         self._same: tuple[int, ...] = ()
         self._size = 0
 
-    def on_start(self, ctx: RobotContext) -> None:
+    def on_start(self, ctx: Context) -> None:
         rc = ctx.config.comm_range
         self.neighbours = tuple(n.id for n in ctx.sense() if n.dist <= rc)
         self._maybe_turn_stubborn()
         self._send_all(ctx, self.neighbours, Dist(0, tuple(self.p.tolist())))
         self._advance(ctx)
 
-    def _send_all(self, ctx: RobotContext, targets: tuple[int, ...], msg: Any) -> None:
+    def _send_all(self, ctx: Context, targets: tuple[int, ...], msg: Any) -> None:
         for j in targets:
             self.links.send(ctx, j, msg)
 
-    def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+    def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
         payload = self.links.receive(ctx, sender, msg)
         if isinstance(payload, Dist):
             self._dist.setdefault(payload.k, {})[sender] = payload.p
@@ -132,13 +131,13 @@ class RoundsRobot(Protocol):
             return
         self._advance(ctx)
 
-    def on_tick(self, ctx: RobotContext) -> None:
+    def on_tick(self, ctx: Context) -> None:
         self.links.retransmit(ctx)
         if self.committed >= 0 and self.links.idle:
             ctx.pause_ticks()
 
     # -- the round machine ----------------------------------------------------------------
-    def _advance(self, ctx: RobotContext) -> None:
+    def _advance(self, ctx: Context) -> None:
         """Make every step the messages held so far allow."""
         while self.committed < 0:
             if self._phase == "dist" and not self._dist_step(ctx):
@@ -148,7 +147,7 @@ class RoundsRobot(Protocol):
             if self._phase == "sizes" and not self._sizes_step(ctx):
                 return
 
-    def _dist_step(self, ctx: RobotContext) -> bool:
+    def _dist_step(self, ctx: Context) -> bool:
         got = self._dist.get(self.k, {})
         if len(got) < len(self.neighbours):
             return False
@@ -160,7 +159,7 @@ class RoundsRobot(Protocol):
         self._send_all(ctx, self._same, Members(self.k, 0, (ctx.id,), not self._same))
         return True
 
-    def _members_step(self, ctx: RobotContext) -> bool:
+    def _members_step(self, ctx: Context) -> bool:
         if not self._same:
             return self._sized(ctx, 1)
         k, s = self.k, self._s
@@ -180,13 +179,13 @@ class RoundsRobot(Protocol):
         self._send_all(ctx, self._same, Members(k, s + 1, tuple(sorted(merged)), False))
         return True
 
-    def _sized(self, ctx: RobotContext, size: int) -> bool:
+    def _sized(self, ctx: Context, size: int) -> bool:
         self._size = size
         self._phase = "sizes"
         self._send_all(ctx, self.neighbours, GroupSize(self.k, size))
         return True
 
-    def _sizes_step(self, ctx: RobotContext) -> bool:
+    def _sizes_step(self, ctx: Context) -> bool:
         k = self.k
         sizes = self._sizes.get(k, {})
         if len(sizes) < len(self.neighbours):
@@ -230,7 +229,7 @@ class RoundsRobot(Protocol):
         for key in [key for key in self._members if key[0] == k]:
             del self._members[key]
 
-    def _commit(self, ctx: RobotContext) -> None:
+    def _commit(self, ctx: Context) -> None:
         self.committed = self.decision
         self.steps = self.k
         self.commit_time = ctx.now

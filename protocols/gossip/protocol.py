@@ -19,9 +19,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from protocols.base import Protocol
+from protocols.base import Context, Protocol
+from protocols.blocks.announce import Announce
 from protocols.blocks.reliable import ReliableLinks
-from swarm_des.robot import RobotContext
 
 __all__ = ["Best", "Done", "EchoMax", "GossipMax", "Wave"]
 
@@ -65,6 +65,7 @@ class EchoMax(Protocol):
 
     def __init__(self, rto: float = 0.2) -> None:
         self.links = ReliableLinks(rto)
+        self.news = Announce()  # the elected leader, told reliably to every neighbour
         self.neighbours: tuple[int, ...] = ()
         self.best = -1
         self.father: int | None = None
@@ -72,7 +73,7 @@ class EchoMax(Protocol):
         self.done = False
         self.done_at = math.nan
 
-    def on_start(self, ctx: RobotContext) -> None:
+    def on_start(self, ctx: Context) -> None:
         # Neighbours are the robots sensed within radio range; the graph is static.
         rc = ctx.config.comm_range
         self.neighbours = tuple(n.id for n in ctx.sense() if n.dist <= rc)
@@ -84,14 +85,14 @@ class EchoMax(Protocol):
         for j in self.neighbours:
             self.links.send(ctx, j, Wave(ctx.id))
 
-    def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+    def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
         payload = self.links.receive(ctx, sender, msg)
         if isinstance(payload, Wave):
             self._on_wave(ctx, sender, payload.origin)
         elif isinstance(payload, Done) and not self.done:
             self._finish(ctx, payload.leader, skip=sender)
 
-    def _on_wave(self, ctx: RobotContext, sender: int, origin: int) -> None:
+    def _on_wave(self, ctx: Context, sender: int, origin: int) -> None:
         if self.done or origin < self.best:
             return  # extinguished: a larger wave is already here
         if origin > self.best:
@@ -107,15 +108,13 @@ class EchoMax(Protocol):
                 assert self.father is not None
                 self.links.send(ctx, self.father, Wave(origin))
 
-    def _finish(self, ctx: RobotContext, leader: int, skip: int | None = None) -> None:
+    def _finish(self, ctx: Context, leader: int, skip: int | None = None) -> None:
         self.done, self.best, self.done_at = True, leader, ctx.now
         ctx.set_state("done")
         ctx.record("done", leader=leader)
-        for j in self.neighbours:
-            if j != skip:
-                self.links.send(ctx, j, Done(leader))
+        self.news.tell(ctx, self.links, self.neighbours, Done(leader), skip=skip)
 
-    def on_tick(self, ctx: RobotContext) -> None:
+    def on_tick(self, ctx: Context) -> None:
         self.links.retransmit(ctx)
         if self.done and self.links.idle:
             ctx.pause_ticks()  # nothing left to say: let the run become quiescent
@@ -128,25 +127,25 @@ class GossipMax(Protocol):
         self.turn = turn
         self.best = -1
 
-    def on_start(self, ctx: RobotContext) -> None:
+    def on_start(self, ctx: Context) -> None:
         self.best = ctx.id
         self._new_heading(ctx)
         ctx.broadcast(Best(self.best))
 
-    def _new_heading(self, ctx: RobotContext) -> None:
+    def _new_heading(self, ctx: Context) -> None:
         a = ctx.rng.uniform(0.0, 2.0 * math.pi)
         s = ctx.config.speed
         ctx.set_velocity(s * math.cos(a), s * math.sin(a))
         ctx.set_timer("turn", self.turn)
 
-    def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
+    def on_timer(self, ctx: Context, name: str, data: Any) -> None:
         self._new_heading(ctx)
 
-    def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+    def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
         if isinstance(msg, Best) and msg.value > self.best:
             self.best = msg.value
             ctx.set_state("informed")
             ctx.broadcast(Best(self.best))
 
-    def on_tick(self, ctx: RobotContext) -> None:
+    def on_tick(self, ctx: Context) -> None:
         ctx.broadcast(Best(self.best))

@@ -36,6 +36,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from protocols.base import Context
 from protocols.blocks.ring import RingAck, RingRelay, RingToken
 from protocols.blocks.stage import StageProtocol
 from protocols.rules.loop_geometry import (
@@ -47,7 +48,7 @@ from protocols.rules.loop_geometry import (
     slot_offset,
     sma_feedback,
 )
-from swarm_des.robot import RobotContext
+from swarm_des.validate import check_fields
 
 __all__ = [
     "InsertAck",
@@ -223,6 +224,17 @@ class LoopFormationParams:
     lost_pair: float = 5.0
     rest_poll: float = 0.2
 
+    def __post_init__(self) -> None:
+        check_fields(
+            self,
+            positive=(
+                "spacing", "beacon_period", "fresh", "crowd", "retry", "rto", "count_every",
+                "wander", "poll", "lost_pair", "rest_poll",
+            ),
+            non_negative=("dead_zone", "k_lin", "k_bend", "side_margin", "grace", "wall_gain"),
+            ranges=("disperse",),
+        )  # fmt: skip
+
 
 @dataclass(slots=True)
 class _Seen:
@@ -252,7 +264,7 @@ class LoopFormer:
         robots: int,
         params: LoopFormationParams | None = None,
         *,
-        on_done: Callable[[RobotContext, int, int], None] | None = None,
+        on_done: Callable[[Context, int, int], None] | None = None,
     ) -> None:
         self.role = role
         self.n = robots
@@ -282,6 +294,11 @@ class LoopFormer:
         self._wave_limit = 2.0 + 0.1 * robots
 
     @property
+    def hop_pending(self) -> bool:
+        """Whether this robot's last wave hop still waits for its acknowledgement."""
+        return self.relay.pending is not None
+
+    @property
     def founder(self) -> bool:
         """Whether this robot founds the loop (role 0)."""
         return self.role == 0
@@ -292,7 +309,7 @@ class LoopFormer:
         return self.state == "done"
 
     # -- state changes --------------------------------------------------------------------
-    def _set(self, ctx: RobotContext, state: str) -> None:
+    def _set(self, ctx: Context, state: str) -> None:
         self.state = state
         ctx.set_state(f"loop:{state}")
         if state in ("dormant", "free"):
@@ -305,13 +322,11 @@ class LoopFormer:
             ctx.cancel_timer("loop:poll")
             ctx.resume_ticks()
 
-    def _drive(self, ctx: RobotContext, angle: float) -> None:
+    def _drive(self, ctx: Context, angle: float) -> None:
         self.heading = (math.cos(angle), math.sin(angle))
         ctx.set_velocity(ctx.config.speed * self.heading[0], ctx.config.speed * self.heading[1])
 
-    def _join(
-        self, ctx: RobotContext, left: int, right: int, right_role: int, members: int
-    ) -> None:
+    def _join(self, ctx: Context, left: int, right: int, right_role: int, members: int) -> None:
         self.left, self.right, self.right_role = left, right, right_role
         self.members = members | (1 << ctx.id) | (1 << left) | (1 << right)
         self.request = self.pair = None
@@ -323,7 +338,7 @@ class LoopFormer:
         self._beacon(ctx)
 
     # -- handlers -------------------------------------------------------------------------
-    def start(self, ctx: RobotContext) -> None:
+    def start(self, ctx: Context) -> None:
         """Disperse: drive in a random direction for a random time."""
         lo, hi = self.params.disperse
         self._set(ctx, "dormant")
@@ -332,7 +347,7 @@ class LoopFormer:
         if self.founder:
             ctx.set_timer("loop:count", self.params.count_every)
 
-    def tick(self, ctx: RobotContext) -> None:
+    def tick(self, ctx: Context) -> None:
         """One control period: act according to the state."""
         self._ticks += 1
         state = self.state
@@ -345,7 +360,7 @@ class LoopFormer:
         elif state == "on-loop":
             self._tick_loop(ctx)
 
-    def timer(self, ctx: RobotContext, name: str, data: Any) -> bool:
+    def timer(self, ctx: Context, name: str, data: Any) -> bool:
         """Handle this stage's timers; return whether ``name`` was one of them."""
         if name == "loop:rest":
             if self.state == "on-loop":
@@ -382,7 +397,7 @@ class LoopFormer:
             return True
         return False
 
-    def message(self, ctx: RobotContext, sender: int, msg: Any) -> bool:
+    def message(self, ctx: Context, sender: int, msg: Any) -> bool:
         """Handle a message of this stage; return whether it was one."""
         if not isinstance(msg, _MESSAGES):
             return False
@@ -426,12 +441,12 @@ class LoopFormer:
         return True
 
     # -- dormant and free -----------------------------------------------------------------
-    def _loop_robots_sensed(self, ctx: RobotContext) -> list[Any]:
+    def _loop_robots_sensed(self, ctx: Context) -> list[Any]:
         fresh = ctx.now - self.params.fresh
         seen = self.seen
         return [nb for nb in ctx.sense() if nb.id in seen and seen[nb.id].time >= fresh]
 
-    def _tick_dormant(self, ctx: RobotContext) -> None:
+    def _tick_dormant(self, ctx: Context) -> None:
         near = self._loop_robots_sensed(ctx)
         if near:  # head straight away from the closest loop robot (spec 3.4, state -1)
             nb = min(near, key=lambda b: b.dist)
@@ -439,7 +454,7 @@ class LoopFormer:
         else:
             self._keep_heading(ctx)
 
-    def _keep_heading(self, ctx: RobotContext) -> None:
+    def _keep_heading(self, ctx: Context) -> None:
         # walls reflect the actual velocity; adopt it so the heading follows the bounce
         vx, vy = ctx.velocity
         speed = math.hypot(vx, vy)
@@ -447,7 +462,7 @@ class LoopFormer:
             self.heading = (vx / speed, vy / speed)
         ctx.set_velocity(ctx.config.speed * self.heading[0], ctx.config.speed * self.heading[1])
 
-    def _tick_free(self, ctx: RobotContext) -> None:
+    def _tick_free(self, ctx: Context) -> None:
         near = self._loop_robots_sensed(ctx)
         if near:
             self.key = min(near, key=lambda b: b.dist).id
@@ -464,7 +479,7 @@ class LoopFormer:
         if self.founder:
             self._ask_pair(ctx)
 
-    def _ask_pair(self, ctx: RobotContext) -> None:
+    def _ask_pair(self, ctx: Context) -> None:
         now = ctx.now
         if self.pair is not None and now - self.pair[1] < self.params.retry:
             return
@@ -480,7 +495,7 @@ class LoopFormer:
         self.pair = (target, now)
         ctx.send(target, PairReq(self.role))
 
-    def _on_pair_req(self, ctx: RobotContext, sender: int, msg: PairReq) -> None:
+    def _on_pair_req(self, ctx: Context, sender: int, msg: PairReq) -> None:
         if self.state == "free":
             self._join(ctx, sender, sender, msg.role, 0)
             ctx.send(sender, PairAck(self.role))
@@ -496,7 +511,7 @@ class LoopFormer:
             b = seen.beacon
             self.seen[robot] = _Seen(now, LoopBeacon(b.role, b.left, right, right_role, b.members))
 
-    def _tick_climbing(self, ctx: RobotContext) -> None:
+    def _tick_climbing(self, ctx: Context) -> None:
         sensed = {nb.id: nb for nb in ctx.sense()}
         key = sensed.get(self.key)
         if key is None:
@@ -534,7 +549,7 @@ class LoopFormer:
         else:
             return
 
-    def _on_insert_ack(self, ctx: RobotContext, sender: int, msg: InsertAck) -> None:
+    def _on_insert_ack(self, ctx: Context, sender: int, msg: InsertAck) -> None:
         if self.state in ("climbing", "free", "dormant"):
             members = self.seen[sender].beacon.members if sender in self.seen else 0
             self._join(ctx, sender, msg.right, msg.right_role, members)
@@ -544,7 +559,7 @@ class LoopFormer:
             ctx.send(msg.right, SetLeft(ctx.id, sender))
             ctx.set_timer("loop:setleft", self.params.rto)
 
-    def _unpair(self, ctx: RobotContext, partner: int) -> None:
+    def _unpair(self, ctx: Context, partner: int) -> None:
         """Leave a 2-robot loop with ``partner`` and wander again."""
         if self.state != "on-loop" or not (self.left == self.right == partner):
             return
@@ -558,11 +573,11 @@ class LoopFormer:
         self._drive(ctx, float(ctx.rng.uniform(-math.pi, math.pi)))
 
     # -- on the loop ----------------------------------------------------------------------
-    def _beacon(self, ctx: RobotContext) -> None:
+    def _beacon(self, ctx: Context) -> None:
         self._last_beacon = ctx.now
         ctx.broadcast(LoopBeacon(self.role, self.left, self.right, self.right_role, self.members))
 
-    def _on_beacon(self, ctx: RobotContext, sender: int, msg: LoopBeacon) -> None:
+    def _on_beacon(self, ctx: Context, sender: int, msg: LoopBeacon) -> None:
         self.seen[sender] = _Seen(ctx.now, msg)
         if self.founder and msg.left == msg.right == ctx.id:
             if self.state == "free":  # its beacon overtook its PairAck
@@ -572,12 +587,12 @@ class LoopFormer:
         if self.state == "on-loop":
             self.members |= msg.members
 
-    def _tick_loop(self, ctx: RobotContext) -> None:
+    def _tick_loop(self, ctx: Context) -> None:
         if ctx.now - self._last_beacon >= self.params.beacon_period:
             self._beacon(ctx)
         self._rest(ctx, self._steer_loop(ctx))
 
-    def _rest(self, ctx: RobotContext, resting: bool) -> None:
+    def _rest(self, ctx: Context, resting: bool) -> None:
         # A loop robot at rest looks around every rest_poll seconds instead of every tick:
         # most of a growing loop is at rest at any time, and ticks are most of the cost.
         if resting:
@@ -588,7 +603,7 @@ class LoopFormer:
             ctx.cancel_timer("loop:rest")
             ctx.resume_ticks()
 
-    def _steer_loop(self, ctx: RobotContext) -> bool:
+    def _steer_loop(self, ctx: Context) -> bool:
         """Keep the spacing (SMA); return whether the robot stands still in the dead zone."""
         sensed = {nb.id: (nb.dx, nb.dy) for nb in ctx.sense()}
         for j in (self.left, self.right):
@@ -636,7 +651,7 @@ class LoopFormer:
         ctx.set_velocity(ctx.config.speed * fx / mag, ctx.config.speed * fy / mag)
         return False
 
-    def _on_insert_req(self, ctx: RobotContext, sender: int, msg: InsertReq) -> None:
+    def _on_insert_req(self, ctx: Context, sender: int, msg: InsertReq) -> None:
         if sender in self.inserted:  # our ack was lost: repeat it
             right, right_role = self.inserted[sender]
             ctx.send(sender, InsertAck(right, right_role))
@@ -650,7 +665,7 @@ class LoopFormer:
         if not ctx.has_timer("loop:arbitrate"):
             ctx.set_timer("loop:arbitrate", ctx.config.control_period)
 
-    def _arbitrate(self, ctx: RobotContext) -> None:
+    def _arbitrate(self, ctx: Context) -> None:
         requests, self.requests = self.requests, {}
         valid = {
             c: r
@@ -673,7 +688,7 @@ class LoopFormer:
             if c != winner:
                 ctx.send(c, InsertNack(self.right, self.right_role))
 
-    def _on_set_left(self, ctx: RobotContext, sender: int, msg: SetLeft) -> None:
+    def _on_set_left(self, ctx: Context, sender: int, msg: SetLeft) -> None:
         if self.left == msg.left:
             ctx.send(sender, SetLeftAck(msg.left))
         elif self.left == msg.old and self.state in ("on-loop", "done"):
@@ -690,7 +705,7 @@ class LoopFormer:
         # otherwise an earlier SetLeft has not arrived yet: no ack, the sender repeats
 
     # -- ending ---------------------------------------------------------------------------
-    def _count(self, ctx: RobotContext) -> None:
+    def _count(self, ctx: Context) -> None:
         if self.formed_at is not None or self.finished:
             return
         # One counting wave at a time: a new wave would make the founder ignore the old one
@@ -710,7 +725,7 @@ class LoopFormer:
     def _consistent(self, sender: int) -> bool:
         return sender == self.left and self.set_left is None and not self.requests
 
-    def _on_token(self, ctx: RobotContext, sender: int, token: RingToken) -> None:
+    def _on_token(self, ctx: Context, sender: int, token: RingToken) -> None:
         if token.origin == ctx.id:
             self._wave_out = None
             if (
@@ -738,7 +753,7 @@ class LoopFormer:
                 self.relay.forward(ctx, self.right, token)
             self._switch_done(ctx)
 
-    def _switch_done(self, ctx: RobotContext) -> None:
+    def _switch_done(self, ctx: Context) -> None:
         if self.state == "done":
             return
         self._set(ctx, "done")
@@ -761,5 +776,5 @@ class LoopFormationProtocol(StageProtocol):
     def __init__(self, role: int, robots: int, params: LoopFormationParams | None = None) -> None:
         self.stage = LoopFormer(role, robots, params, on_done=self._done)
 
-    def _done(self, ctx: RobotContext, left: int, right: int) -> None:
+    def _done(self, ctx: Context, left: int, right: int) -> None:
         ctx.pause_ticks()

@@ -48,20 +48,22 @@ observer records when each stage's global predicate first held (:mod:`protocols.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, make_dataclass, replace
+from dataclasses import dataclass, field, make_dataclass
 from typing import Any
 
-from protocols.aggregation.protocol import AggregationParams, AggregationProtocol
-from protocols.base import Protocol
+from protocols.aggregation.protocol import AggregationParams
+from protocols.aggregation.stage import AGGREGATE, AGGREGATE_LOOP
+from protocols.base import Context, Protocol, StageSpec
 from protocols.blocks.ring import RingAck
-from protocols.blocks.stage import StageProtocol
-from protocols.consensus.loop import LoopRobot
-from protocols.consensus.protocol import ConsensusParams, ConsensusRobot
-from protocols.loop_formation.protocol import LoopFormationParams, LoopFormer
-from protocols.reshape.protocol import LoopReshaper, ReshapeParams
-from protocols.roles.protocol import RolesParams, RolesRobot
-from protocols.roles.ring import RingRoles
-from swarm_des.robot import RobotContext
+from protocols.consensus.protocol import ConsensusParams
+from protocols.consensus.stage import DECIDE, DECIDE_LOOP, ROLES_LOOP
+from protocols.loop_formation.protocol import LoopFormationParams
+from protocols.loop_formation.stage import LOOP
+from protocols.reshape.protocol import ReshapeParams
+from protocols.reshape.stage import RESHAPE
+from protocols.roles.protocol import RolesParams
+from protocols.roles.stage import ORDER, RING_ROLES, ROLES
+from swarm_des.errors import ConfigError
 
 __all__ = [
     "FULL",
@@ -70,6 +72,7 @@ __all__ = [
     "Advance",
     "MissionPlan",
     "MissionRobot",
+    "STAGES",
     "StageContext",
     "cycle_stages",
 ]
@@ -82,13 +85,33 @@ FULL = ("aggregate", "decide", "roles", "loop", "reshape")
 LOOP_FIRST = ("aggregate-loop", "decide-loop", "order", "roles-loop", "reshape")
 #: The same with the decision on the sensed network and roles straight from the order wave.
 LOOP_FIRST_WAVE = ("aggregate-loop", "decide", "ring-roles", "reshape")
-#: Stages whose end spreads by ``Advance`` (the later ones end with their own loop waves).
-_ADVANCED = frozenset(
-    {"aggregate", "aggregate-loop", "decide", "roles", "decide-loop", "roles-loop"}
-)
-#: Stages that end with a wave around the loop, whose tokens a robot acknowledges even after
-#: it has moved on.
-_WAVE_ENDED = frozenset({"loop", "ring-roles", "order", "reshape"})
+#: The registry: every stage a mission plan may name. A new stage is one package with its
+#: ``stage.py`` and one entry here.
+STAGES: dict[str, StageSpec] = {
+    spec.name: spec
+    for spec in (
+        AGGREGATE,
+        AGGREGATE_LOOP,
+        DECIDE,
+        DECIDE_LOOP,
+        ROLES,
+        ORDER,
+        ROLES_LOOP,
+        RING_ROLES,
+        LOOP,
+        RESHAPE,
+    )
+}
+
+
+def stage_spec(name: str) -> StageSpec:
+    """The registered spec of stage ``name`` (``NAME@k`` for cycle k)."""
+    spec = STAGES.get(name.partition("@")[0])
+    if spec is None:
+        raise ConfigError(
+            f"MissionPlan.stages: must name registered stages ({', '.join(STAGES)}); got {name!r}"
+        )
+    return spec
 
 
 def cycle_stages(stages: Sequence[str], cycles: int) -> tuple[str, ...]:
@@ -166,7 +189,7 @@ class StageContext:
 
     __slots__ = ("_ctx", "_wrap", "_prefix", "timers", "links", "active", "acks_only")
 
-    def __init__(self, ctx: RobotContext, index: int, wrap: type) -> None:
+    def __init__(self, ctx: Context, index: int, wrap: type) -> None:
         self._ctx = ctx
         self._wrap = wrap
         self._prefix = f"{index}:"
@@ -279,7 +302,8 @@ class MissionRobot(Protocol):
         self.wraps = plan.envelopes()
         self._stage_of = {w: k for k, w in enumerate(self.wraps)}
         self.seed_robot = robot in plan.seeds
-        self._id = robot
+        self.robot_id = robot
+        self.specs = tuple(stage_spec(name) for name in plan.stages)
         self.index = -1
         self.inner: Any = None
         self.sctx: StageContext | None = None
@@ -307,75 +331,33 @@ class MissionRobot(Protocol):
         """The current stage without its cycle suffix."""
         return self.stage.partition("@")[0]
 
-    def _make(self, name: str) -> Any:
-        p = self.plan
-        if name == "aggregate":
-            return AggregationProtocol(p.aggregation, seed=self.seed_robot)
-        if name == "aggregate-loop":
-            from protocols.aggregation.chain import ChainAggregation
+    @property
+    def spec(self) -> StageSpec:
+        """The registry entry of the current stage."""
+        return self.specs[self.index]
 
-            params = replace(p.aggregation, formation="loop")
-            return ChainAggregation(params, seed=self.seed_robot)
-        if name == "decide-loop":
-            params = p.consensus or ConsensusParams(decisions=max(2, len(p.targets)))
-            return LoopRobot(params, self.left, self.right, 0, roles=False)
-        if name == "order":
-            return StageProtocol(
-                RingRoles(self.left, self.right, self._id == 0, self._got_order, p.reshape.rto)
-            )
-        if name == "roles-loop":
-            params = ConsensusParams(decisions=len(p.targets[0]))
-            return LoopRobot(params, self.left, self.right, self.order, roles=True)
-        if name == "ring-roles":
-            return StageProtocol(
-                RingRoles(self.left, self.right, self._id == 0, self._got_role, p.reshape.rto)
-            )
-        if name == "decide":
-            params = p.consensus or ConsensusParams(decisions=max(2, len(p.targets)))
-            return ConsensusRobot(params)
-        if name == "roles":
-            return RolesRobot(p.roles)
-        if name == "loop":
-            return StageProtocol(
-                LoopFormer(self.role, len(p.targets[0]), p.loop, on_done=self._loop_done)
-            )
-        if name == "reshape":
-            targets = p.targets[max(self.decision, 0)]
-            return StageProtocol(
-                LoopReshaper(
-                    self.left, self.right, self.role, targets, p.reshape, on_done=self._reshape_done
-                )
-            )
-        raise ValueError(f"MissionPlan.stages: unknown stage {name!r}")
+    def finish(self, **learnt: int) -> None:
+        """End a wave-ended stage, keeping what it taught (``left``, ``right``, ``order``,
+        ``role``); the mission moves on once the stage's last wave hop is acknowledged."""
+        for key, value in learnt.items():
+            setattr(self, key, value)
+        self._pending_ctx_finish = True
 
     def _complete(self) -> bool:
         """The current stage's own completion rule (what the robot itself knows)."""
-        name, inner = self.kind, self.inner
-        if name in ("aggregate", "aggregate-loop"):
-            return inner.detected_at is not None
-        if name in ("decide", "decide-loop", "roles-loop"):
-            return inner.committed >= 0
-        if name == "roles":
-            return bool(inner.final)
-        return False  # loop and reshape end through their callbacks
+        done = self.spec.done
+        return done is not None and done(self.inner)
 
-    def _harvest(self, ctx: RobotContext) -> None:
+    def _harvest(self, ctx: Context) -> None:
         """Take what the finished stage taught the robot."""
-        name, inner = self.kind, self.inner
-        if name in ("decide", "decide-loop") and inner.committed >= 0:
-            self.decision = int(inner.committed)
-        elif name == "roles-loop" and inner.committed >= 0:
-            self.offset = int(inner.committed)
-            self.role = int(inner.role)
-        elif name == "roles" and inner.role is not None:
-            self.role = int(inner.role[ctx.id])
-        elif name == "aggregate-loop":
-            self.left, self.right = int(inner.cl), int(inner.cr)
+        harvest = self.spec.harvest
+        if harvest is not None:
+            harvest(self.inner, self, ctx.id)
 
     # -- transitions ----------------------------------------------------------------------
-    def _enter(self, ctx: RobotContext, index: int) -> None:
+    def _enter(self, ctx: Context, index: int) -> None:
         if self.sctx is not None:
-            waves = self.kind in _WAVE_ENDED
+            waves = self.spec.spread == "wave"
             self.sctx.close(acks_only=waves)
             self.prev = (self.index, self.inner, self.sctx) if waves else None
             ctx.set_velocity(0.0, 0.0)
@@ -391,25 +373,26 @@ class MissionRobot(Protocol):
             ctx.pause_ticks()
             return
         ctx.record("stage_start", stage=self.stage, index=index, decision=self.decision)
-        if self.kind in ("aggregate", "aggregate-loop"):
+        spec = self.spec
+        if spec.new_cycle:
             # a new cycle: the swarm restarts from where it is, knowing nothing yet
             self.decision = self.role = self.left = self.right = -1
             self.order = self.offset = -1
-        self.inner = self._make(self.kind)
+        self.inner = spec.make(self)
         self.sctx = StageContext(ctx, index, self.wraps[index])
         ctx.resume_ticks()
-        if self.kind in ("aggregate", "aggregate-loop"):
+        if spec.begin == "wake":
             # as at the start: a random heading while dormant for a random time
             self.inner.on_init(self.sctx)
             lo, hi = ctx.config.dormant
             ctx.set_timer("mission:wake", float(ctx.rng.uniform(lo, hi)) if hi > lo else lo)
-        elif self.kind in ("decide", "decide-loop", "roles-loop"):
+        elif spec.begin == "settle":
             # stand still until the whole swarm has stopped, then sense the network once
             ctx.set_timer("mission:settle", self.plan.settle)
         else:
             self._start_inner(ctx)
 
-    def _start_inner(self, ctx: RobotContext) -> None:
+    def _start_inner(self, ctx: Context) -> None:
         self.started = True
         self.inner.on_start(self.sctx)
         pending = [b for b in self.buffer if b[0] == self.index]
@@ -418,71 +401,53 @@ class MissionRobot(Protocol):
             self._deliver(ctx, sender, msg)
         self._check(ctx)
 
-    def _finish_stage(self, ctx: RobotContext) -> None:
+    def _finish_stage(self, ctx: Context) -> None:
         self._harvest(ctx)
         nxt = self.index + 1
-        if self.kind in _ADVANCED:
+        if self.spec.spread == "advance":
             ctx.broadcast(Advance(nxt, self.decision, self.offset))
         self._enter(ctx, nxt)
 
-    def _check(self, ctx: RobotContext) -> None:
+    def _check(self, ctx: Context) -> None:
         if self.started and self.inner is not None and self._complete():
             self._finish_stage(ctx)
 
-    def _loop_done(self, sctx: Any, left: int, right: int) -> None:
-        self.left, self.right = left, right
-        self._pending_ctx_finish = True
-
-    def _reshape_done(self, sctx: Any) -> None:
-        self._pending_ctx_finish = True
-
-    def _got_order(self, sctx: Any, order: int) -> None:
-        self.order = order
-        self._pending_ctx_finish = True
-
-    def _got_role(self, sctx: Any, role: int) -> None:
-        self.role = role
-        self._pending_ctx_finish = True
-
     _pending_ctx_finish = False
 
-    def _after(self, ctx: RobotContext) -> None:
+    def _after(self, ctx: Context) -> None:
         if self._pending_ctx_finish:
             # the stage's last wave hop must be acknowledged before the stage is closed
             # (closing cancels its retransmission timer)
-            if self.inner.stage.relay.pending is None:
+            if not self.inner.hop_pending:
                 self._pending_ctx_finish = False
                 self._finish_stage(ctx)
         else:
             self._check(ctx)
 
     # -- handlers -------------------------------------------------------------------------
-    def on_init(self, ctx: RobotContext) -> None:
+    def on_init(self, ctx: Context) -> None:
         self.index = 0
         ctx.record("stage_start", stage=self.stage, index=0, decision=-1)
-        self.inner = self._make(self.kind)
+        self.inner = self.spec.make(self)
         self.sctx = StageContext(ctx, 0, self.wraps[0])
         init = getattr(self.inner, "on_init", None)
         if init is not None:
             init(self.sctx)
 
-    def on_start(self, ctx: RobotContext) -> None:
+    def on_start(self, ctx: Context) -> None:
         if self.index == 0 and not self.started:
             self._start_inner(ctx)
 
-    def on_tick(self, ctx: RobotContext) -> None:
+    def on_tick(self, ctx: Context) -> None:
         if self.inner is None or not self.started:
             return
         self.inner.on_tick(self.sctx)
         self._after(ctx)
 
-    def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
-        if name == "mission:settle":
-            if self.kind in ("decide", "decide-loop", "roles-loop") and not self.started:
-                self._start_inner(ctx)
-            return
-        if name == "mission:wake":
-            if self.kind in ("aggregate", "aggregate-loop") and not self.started:
+    def on_timer(self, ctx: Context, name: str, data: Any) -> None:
+        if name in ("mission:settle", "mission:wake"):
+            begins = "settle" if name == "mission:settle" else "wake"
+            if not self.finished and self.spec.begin == begins and not self.started:
                 self._start_inner(ctx)
             return
         head, _, rest = name.partition(":")
@@ -494,7 +459,7 @@ class MissionRobot(Protocol):
             self.inner.on_timer(self.sctx, rest, data)
             self._after(ctx)
 
-    def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+    def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
         if isinstance(msg, Advance):
             self._on_advance(ctx, msg)
             return
@@ -511,11 +476,11 @@ class MissionRobot(Protocol):
         elif k < self._last_advance_stage():
             self._tell(ctx, sender)
 
-    def _deliver(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+    def _deliver(self, ctx: Context, sender: int, msg: Any) -> None:
         self.inner.on_message(self.sctx, sender, msg)
         self._after(ctx)
 
-    def _tell(self, ctx: RobotContext, sender: int) -> None:
+    def _tell(self, ctx: Context, sender: int) -> None:
         # a neighbour still in an earlier stage: tell it the swarm has moved on (rate-limited)
         if self.index > len(self.plan.stages) or ctx.now - self._told.get(sender, -1.0) < 0.5:
             return
@@ -524,30 +489,22 @@ class MissionRobot(Protocol):
         ctx.send(sender, Advance(latest, self.decision, self.offset))
 
     def _last_advance_stage(self) -> int:
-        # only the first three transitions travel by Advance; later stages have their own waves
-        stages = self.plan.stages
-        last = max(
-            (k + 1 for k, s in enumerate(stages) if s.partition("@")[0] in _ADVANCED), default=0
+        # only the first transitions travel by Advance; later stages have their own waves
+        return max(
+            (k + 1 for k, spec in enumerate(self.specs) if spec.spread == "advance"), default=0
         )
-        return last
 
-    def _on_advance(self, ctx: RobotContext, msg: Advance) -> None:
+    def _on_advance(self, ctx: Context, msg: Advance) -> None:
         while self.index < msg.stage and not self.finished:
-            if self.kind not in _ADVANCED:
+            spec = self.spec
+            if spec.spread != "advance":
                 return  # loop and reshape transitions come with their own waves
-            if self.kind in ("decide", "decide-loop") and msg.decision >= 0:
-                self.decision = msg.decision
-                self._enter(ctx, self.index + 1)
-                ctx.broadcast(Advance(self.index, self.decision, self.offset))
-                continue
-            if self.kind == "roles-loop" and msg.offset >= 0 and self.order >= 0:
-                self.offset = msg.offset
-                self.role = (msg.offset + self.order) % len(self.plan.targets[0])
+            if spec.adopt is not None and spec.adopt(self, msg.decision, msg.offset):
                 self._enter(ctx, self.index + 1)
                 ctx.broadcast(Advance(self.index, self.decision, self.offset))
                 continue
             self._harvest(ctx)
-            if self.kind in ("roles", "roles-loop") and self.role < 0:
+            if spec.needs_role and self.role < 0:
                 return  # cannot follow without a role (not expected: views are final)
             nxt = self.index + 1
             self._enter(ctx, nxt)

@@ -30,10 +30,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from protocols.base import Context
 from protocols.blocks.ring import RingAck, RingRelay, RingToken
 from protocols.blocks.stage import StageProtocol
 from protocols.rules.loop_geometry import circle_angle, seek_remembered, sma_feedback, wrap
-from swarm_des.robot import RobotContext
+from swarm_des.validate import check_fields, fail, pair
 
 __all__ = ["LoopReshaper", "ReshapeParams", "ReshapeProtocol", "PHASES"]
 
@@ -99,6 +100,23 @@ class ReshapeParams:
     wall_margin: float = 0.25
     side_tolerance: float = 0.1
 
+    def __post_init__(self) -> None:
+        check_fields(
+            self,
+            positive=(
+                "spacing", "gain", "threshold", "detect", "stretch_tolerance", "wave_gap", "rto",
+                "side_tolerance",
+            ),
+            non_negative=("k_lin", "k_bend", "wall_gain", "wall_margin"),
+            flags=("stretch",),
+            custom=("guard",),
+        )  # fmt: skip
+        if self.guard is not None:
+            start, end = pair("ReshapeParams", "guard", self.guard)
+            if not 0.0 < start < end:
+                rule = "None or (start, end) with 0 < start < end"
+                raise fail("ReshapeParams", "guard", rule, self.guard)
+
 
 class LoopReshaper:
     """One robot's reshaping stage; usable alone or inside a mission.
@@ -127,7 +145,7 @@ class LoopReshaper:
         targets: Sequence[float],
         params: ReshapeParams | None = None,
         *,
-        on_done: Callable[[RobotContext], None] | None = None,
+        on_done: Callable[[Context], None] | None = None,
         channel: str = "reshape",
     ) -> None:
         self.left, self.right, self.role = left, right, role
@@ -146,6 +164,11 @@ class LoopReshaper:
 
     # -- the stage's own state ------------------------------------------------------------
     @property
+    def hop_pending(self) -> bool:
+        """Whether this robot's last wave hop still waits for its acknowledgement."""
+        return self.relay.pending is not None
+
+    @property
     def target(self) -> float:
         """The angle this robot steers to in the current phase."""
         if self.phase == "stretch":
@@ -163,7 +186,7 @@ class LoopReshaper:
         return self.params.detect
 
     # -- handlers -------------------------------------------------------------------------
-    def start(self, ctx: RobotContext) -> None:
+    def start(self, ctx: Context) -> None:
         """Begin reshaping: the initiator schedules the first wave."""
         ctx.set_state(f"reshape:{self.phase}")
         ctx.link(self.left)
@@ -171,7 +194,7 @@ class LoopReshaper:
         if self.initiator:
             ctx.set_timer("reshape:wave", self.params.wave_gap)
 
-    def tick(self, ctx: RobotContext) -> None:
+    def tick(self, ctx: Context) -> None:
         """Sense both neighbours and move along the SMA feedback."""
         if self.phase == "done":
             return
@@ -206,7 +229,7 @@ class LoopReshaper:
                     fx, fy = fx + push * wall.nx, fy + push * wall.ny
         ctx.set_velocity(p.gain * fx, p.gain * fy)
 
-    def _lost(self, ctx: RobotContext, rel_l: Any, rel_r: Any) -> None:
+    def _lost(self, ctx: Context, rel_l: Any, rel_r: Any) -> None:
         # A neighbour out of sensing range: go to the midpoint last shared with it (dead
         # reckoning)
         # and count the robot as unconverged, so that no wave can end the stage meanwhile.
@@ -220,7 +243,7 @@ class LoopReshaper:
         self._last = (tuple(last_l), tuple(last_r))
         ctx.set_velocity(vx, vy)
 
-    def message(self, ctx: RobotContext, sender: int, msg: Any) -> bool:
+    def message(self, ctx: Context, sender: int, msg: Any) -> bool:
         """Handle a wave token or ack; return whether the message belonged to this stage."""
         if not isinstance(msg, RingToken | RingAck) or msg.channel != self.relay.channel:
             return False
@@ -233,7 +256,7 @@ class LoopReshaper:
             self._visit(ctx, token)
         return True
 
-    def timer(self, ctx: RobotContext, name: str, data: Any) -> bool:
+    def timer(self, ctx: Context, name: str, data: Any) -> bool:
         """Handle this stage's timers; return whether ``name`` was one of them."""
         if name == self.relay.timer_name:
             self.relay.retransmit(ctx, self.right)
@@ -249,7 +272,7 @@ class LoopReshaper:
         self.window = None if math.isinf(self.error) else self.error
         return value
 
-    def _switch(self, ctx: RobotContext, phase: str) -> None:
+    def _switch(self, ctx: Context, phase: str) -> None:
         if PHASES.index(phase) <= PHASES.index(self.phase):
             return
         self.phase = phase
@@ -260,7 +283,7 @@ class LoopReshaper:
             ctx.set_velocity(0.0, 0.0)
             ctx.record("reshape_done", role=self.role, error=self.error)
 
-    def _visit(self, ctx: RobotContext, token: RingToken) -> None:
+    def _visit(self, ctx: Context, token: RingToken) -> None:
         self._switch(ctx, token.kind)
         value = max(token.value, self._fold())
         # The initiator does not wait for its done wave (it has stopped, and in a mission
@@ -282,10 +305,10 @@ class LoopReshaper:
         if self.phase == "done":
             self._finish(ctx)
 
-    def _start_wave(self, ctx: RobotContext) -> None:
+    def _start_wave(self, ctx: Context) -> None:
         self.relay.start(ctx, self.right, self.phase, self._fold())
 
-    def _wave_back(self, ctx: RobotContext, token: RingToken) -> None:
+    def _wave_back(self, ctx: Context, token: RingToken) -> None:
         if token.kind == "done":
             return
         if token.kind != self.phase:  # pragma: no cover - only the initiator switches phases
@@ -301,7 +324,7 @@ class LoopReshaper:
                 return
         ctx.set_timer("reshape:wave", self.params.wave_gap)
 
-    def _finish(self, ctx: RobotContext) -> None:
+    def _finish(self, ctx: Context) -> None:
         if self.on_done is not None:
             self.on_done(ctx)
 
@@ -325,5 +348,5 @@ class ReshapeProtocol(StageProtocol):
     ) -> None:
         self.stage = LoopReshaper(left, right, role, targets, params, on_done=self._done)
 
-    def _done(self, ctx: RobotContext) -> None:
+    def _done(self, ctx: Context) -> None:
         ctx.pause_ticks()

@@ -49,11 +49,12 @@ from typing import Any
 import numpy as np
 
 from protocols import rules
-from protocols.base import Protocol
+from protocols.base import Context, Protocol
+from protocols.blocks.announce import Announce
 from protocols.blocks.echo_wave import EchoWave
 from protocols.blocks.reliable import ReliableLinks
 from protocols.blocks.silence import SilenceWatch
-from swarm_des.robot import RobotContext
+from swarm_des.validate import check_fields
 
 __all__ = ["Claim", "ClaimBatch", "Final", "RolesParams", "RolesRobot", "SeqDigest"]
 
@@ -112,8 +113,14 @@ class RolesParams:
     settle: float = 0.05
 
     def __post_init__(self) -> None:
-        if self.relay not in ("gradient", "flood"):
-            raise ValueError(f"relay: must be 'gradient' or 'flood', got {self.relay!r}")
+        check_fields(
+            self,
+            flags=("reference",),
+            choices={"relay": ("gradient", "flood")},
+            integers={"gossip": 0, "root": 0},
+            positive=("rto",),
+            non_negative=("batch", "quiet", "quiet_hop", "wave_backoff", "silence", "settle"),
+        )
 
 
 #: One entry of a view, and of a batch: ``(source, seq, role, value)``, robot ``source``
@@ -226,7 +233,7 @@ class RolesRobot(Protocol):
         self.done = False  # the reference's sticky local flag
         self._changed_at = 0.0
         self._next_wave = 0.0
-        self._heard_final: set[int] = set()
+        self.news = Announce()  # the final assignment, told to every neighbour
         self._period = 0.0  # the control period, and the digests' (set at start)
         self._gossip_every = 0.0
         self._view: list[Entry] = []
@@ -241,7 +248,7 @@ class RolesRobot(Protocol):
         self.wave = EchoWave(self.links, self._vote, self._decide)
 
     # -- set-up -------------------------------------------------------------------------
-    def on_start(self, ctx: RobotContext) -> None:
+    def on_start(self, ctx: Context) -> None:
         n, me = ctx.config.robots, ctx.id
         self.me = me
         rc = ctx.config.comm_range
@@ -299,7 +306,7 @@ class RolesRobot(Protocol):
         count[r] = c + 1
         self._ones += (c == 0) - (c == 1)
 
-    def _announce(self, ctx: RobotContext) -> None:
+    def _announce(self, ctx: Context) -> None:
         if self.params.batch <= 0 or self.params.reference:
             for k in self.neighbours:
                 ctx.send(k, self._claim(self.me))
@@ -308,7 +315,7 @@ class RolesRobot(Protocol):
             self._pending[k].add(self.me)
         self._arm_flush(ctx)
 
-    def _arm_flush(self, ctx: RobotContext) -> None:
+    def _arm_flush(self, ctx: Context) -> None:
         if not ctx.has_timer("flush"):
             ctx.set_timer("flush", self.params.batch)
 
@@ -323,7 +330,7 @@ class RolesRobot(Protocol):
         pick = itemgetter(*srcs)  # one C call per column
         return ClaimBatch(pick(self._view), pick(self._dist), answer)
 
-    def on_timer(self, ctx: RobotContext, name: str, data: Any) -> None:
+    def on_timer(self, ctx: Context, name: str, data: Any) -> None:
         if name == "flush":
             self._flush(ctx)
         elif name == "gossip":
@@ -331,7 +338,7 @@ class RolesRobot(Protocol):
         elif name == "pulse":
             self._on_pulse(ctx)
 
-    def _flush(self, ctx: RobotContext) -> None:
+    def _flush(self, ctx: Context) -> None:
         """Send every neighbour the batch collected for it."""
         gradient = self.params.relay == "gradient"
         dist = self._dist
@@ -350,7 +357,7 @@ class RolesRobot(Protocol):
             if srcs:
                 ctx.send(k, self._batch(srcs))
 
-    def on_message(self, ctx: RobotContext, sender: int, msg: Any) -> None:
+    def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
         now = ctx.now
         if self.silence.heard(sender, now):
             self._set_neighbours(tuple(sorted((*self.neighbours, sender))))
@@ -367,7 +374,7 @@ class RolesRobot(Protocol):
             new = self._on_claim(ctx, sender, msg.source, msg.role, msg.value, msg.seq, msg.hops)
             self._after_merge(ctx, [msg.source] if new else [])
         elif isinstance(msg, Final):
-            self._heard_final.add(sender)
+            self.news.heard_from(sender)
             if not self.final:
                 self._finish(ctx)
         else:
@@ -377,7 +384,7 @@ class RolesRobot(Protocol):
                 self._arm_pulse(ctx)
 
     def _on_claim(
-        self, ctx: RobotContext, sender: int, s: int, r: int, v: float, q: int, hops: int
+        self, ctx: Context, sender: int, s: int, r: int, v: float, q: int, hops: int
     ) -> bool:
         """Merge one claim and relay it at once if it is new; True if it was."""
         nd = self._nb_dist.get(sender)
@@ -395,7 +402,7 @@ class RolesRobot(Protocol):
             self._yield(ctx)  # the reference tests only the incoming claim, with >=
         return True
 
-    def _relay(self, ctx: RobotContext, sender: int, s: int) -> None:
+    def _relay(self, ctx: Context, sender: int, s: int) -> None:
         """Relay one accepted claim at once (the reference's per-claim relay)."""
         mine = self._dist[s]
         gradient = self.params.relay == "gradient"
@@ -405,7 +412,7 @@ class RolesRobot(Protocol):
                 continue  # k is not farther from the source than we are
             ctx.send(k, msg)
 
-    def _merge(self, ctx: RobotContext, now: float, sender: int, msg: ClaimBatch) -> list[int]:
+    def _merge(self, ctx: Context, now: float, sender: int, msg: ClaimBatch) -> list[int]:
         """Accept the newer entries of a batch and queue their relay; return their sources.
 
         :meth:`_set_entry` is inlined: this loop runs for every entry of every copy.
@@ -453,7 +460,7 @@ class RolesRobot(Protocol):
             self._queue(ctx, targets, accepted)
         return accepted
 
-    def _queue(self, ctx: RobotContext, targets: tuple[int, ...], accepted: list[int]) -> None:
+    def _queue(self, ctx: Context, targets: tuple[int, ...], accepted: list[int]) -> None:
         """Queue newly accepted entries for relay to ``targets``.
 
         The gradient test is left to the flush: it knows at least as much by then.
@@ -484,7 +491,7 @@ class RolesRobot(Protocol):
         split = self._splits[answer][sender] = (targets, hearers)
         return split
 
-    def _after_merge(self, ctx: RobotContext, accepted: list[int]) -> None:
+    def _after_merge(self, ctx: Context, accepted: list[int]) -> None:
         if not self.params.reference:
             self._check(ctx, accepted)
         elif not self.done and self.complete:
@@ -492,7 +499,7 @@ class RolesRobot(Protocol):
             self.final_time = ctx.now
             ctx.record("done", role=self._view[self.me][2])
 
-    def _check(self, ctx: RobotContext, accepted: list[int]) -> None:
+    def _check(self, ctx: Context, accepted: list[int]) -> None:
         """State-based conflict test: yield if a better claim holds our role in the view.
 
         Only the entries just ``accepted`` need a look: after every test no claim in the
@@ -509,7 +516,7 @@ class RolesRobot(Protocol):
                 self._yield(ctx)
                 return
 
-    def _yield(self, ctx: RobotContext) -> None:
+    def _yield(self, ctx: Context) -> None:
         me = self.me
         _, q, own, _ = self._view[me]
         taken = np.array(self._count) > 0
@@ -524,7 +531,7 @@ class RolesRobot(Protocol):
         self._announce(ctx)
 
     # -- periodic work ------------------------------------------------------------------
-    def _on_gossip(self, ctx: RobotContext) -> None:
+    def _on_gossip(self, ctx: Context) -> None:
         """Every ``gossip`` periods until final: look for silent neighbours, send a digest."""
         if self.final:
             return  # nothing can change any more
@@ -534,35 +541,29 @@ class RolesRobot(Protocol):
             self._gossip(ctx)
         ctx.set_timer("gossip", self._gossip_every)
 
-    def _on_pulse(self, ctx: RobotContext) -> None:
+    def _on_pulse(self, ctx: Context) -> None:
         """Every period while needed: retransmit, spread finality, or (root) start a wave."""
         self.links.retransmit(ctx)
         if self.final:
-            if not self._final_spread:
-                ctx.broadcast(Final(self.wave.k))
+            self.news.repeat(ctx, self.neighbours, Final(self.wave.k))
         else:
             self._maybe_start_wave(ctx)
         self._arm_pulse(ctx)
 
-    @property
-    def _final_spread(self) -> bool:
-        """Whether every neighbour told us it is final (so it has heard it)."""
-        return all(j in self._heard_final for j in self.neighbours)
-
-    def _arm_pulse(self, ctx: RobotContext) -> None:
+    def _arm_pulse(self, ctx: Context) -> None:
         """Keep the per-period pulse going while there is something to do each period."""
         if self.params.reference:
             return
         busy = not self.links.idle
         if self.final:
-            busy = busy or not self._final_spread
+            busy = busy or not self.news.known_around(self.neighbours)
         else:
             busy = busy or self.me == self.params.root
         if busy and not ctx.has_timer("pulse"):
             ctx.set_timer("pulse", self._period)
 
     # -- anti-entropy -------------------------------------------------------------------
-    def _gossip(self, ctx: RobotContext) -> None:
+    def _gossip(self, ctx: Context) -> None:
         ctx.broadcast(SeqDigest(self._digest_bytes(), self.neighbours))
 
     def _digest_bytes(self) -> bytes:
@@ -570,7 +571,7 @@ class RolesRobot(Protocol):
             self._seq_bytes = self.seq.tobytes()
         return self._seq_bytes
 
-    def _drop(self, ctx: RobotContext, j: int) -> None:
+    def _drop(self, ctx: Context, j: int) -> None:
         """Presume neighbour j crashed: stop relaying to it and waiting for it."""
         self._set_neighbours(tuple(k for k in self.neighbours if k != j))
         self._pending[j].clear()
@@ -588,7 +589,7 @@ class RolesRobot(Protocol):
         for cache in self._splits:
             cache.clear()
 
-    def _on_digest(self, ctx: RobotContext, sender: int, msg: SeqDigest) -> None:
+    def _on_digest(self, ctx: Context, sender: int, msg: SeqDigest) -> None:
         if self.params.reference:
             return
         if self._their_nbs.get(sender) != msg.neighbours:
@@ -613,7 +614,7 @@ class RolesRobot(Protocol):
         """CRC of the view's roles and sequence numbers."""
         return zlib.crc32(self.role.tobytes() + self.seq.tobytes())
 
-    def _maybe_start_wave(self, ctx: RobotContext) -> None:
+    def _maybe_start_wave(self, ctx: Context) -> None:
         p = self.params
         if self.me != p.root or p.reference or self.wave.active or ctx.now < self._next_wave:
             return
@@ -621,21 +622,21 @@ class RolesRobot(Protocol):
         if self.complete and ctx.now - self._changed_at >= quiet:
             self.wave.start(ctx, self.wave.k + 1, self.digest())
 
-    def _vote(self, ctx: RobotContext, k: int, digest: Any) -> bool:
+    def _vote(self, ctx: Context, k: int, digest: Any) -> bool:
         return self.complete and self.digest() == digest
 
-    def _decide(self, ctx: RobotContext, k: int, digest: Any, ok: bool) -> None:
+    def _decide(self, ctx: Context, k: int, digest: Any, ok: bool) -> None:
         ctx.record("wave", k=k, ok=ok)
         if ok:
             self._finish(ctx)
         else:
             self._next_wave = ctx.now + self.params.wave_backoff
 
-    def _finish(self, ctx: RobotContext) -> None:
+    def _finish(self, ctx: Context) -> None:
         own = self._view[self.me][2]
         self.final = True
         self.final_time = ctx.now
         ctx.record("final", role=own)
         ctx.set_state(f"final{own}")
-        ctx.broadcast(Final(self.wave.k))
+        self.news.say(ctx, Final(self.wave.k))
         self._arm_pulse(ctx)

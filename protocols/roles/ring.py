@@ -16,8 +16,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from protocols.base import Context
 from protocols.blocks.ring import RingAck, RingRelay, RingToken
-from swarm_des.robot import RobotContext
 
 __all__ = ["RingRoles"]
 
@@ -40,7 +40,7 @@ class RingRoles:
         left: int,
         right: int,
         root: bool,
-        on_role: Callable[[RobotContext, int], None],
+        on_role: Callable[[Context, int], None],
         rto: float = 0.1,
     ) -> None:
         self.left, self.right, self.root = left, right, root
@@ -48,7 +48,12 @@ class RingRoles:
         self.role = -1
         self.relay = RingRelay("roles", rto)
 
-    def start(self, ctx: RobotContext) -> None:
+    @property
+    def hop_pending(self) -> bool:
+        """Whether this robot's last wave hop still waits for its acknowledgement."""
+        return self.relay.pending is not None
+
+    def start(self, ctx: Context) -> None:
         """The root takes role 0 and starts the wave."""
         ctx.set_state("ring-roles")
         if self.root:
@@ -57,10 +62,10 @@ class RingRoles:
             ctx.record("ring_role", role=0)
             self.on_role(ctx, 0)
 
-    def tick(self, ctx: RobotContext) -> None:
+    def tick(self, ctx: Context) -> None:
         """Nothing to do between messages (robots stand still)."""
 
-    def message(self, ctx: RobotContext, sender: int, msg: Any) -> bool:
+    def message(self, ctx: Context, sender: int, msg: Any) -> bool:
         """Handle the wave's token and acks."""
         if not isinstance(msg, RingToken | RingAck) or msg.channel != self.relay.channel:
             return False
@@ -74,7 +79,7 @@ class RingRoles:
         self.on_role(ctx, self.role)
         return True
 
-    def timer(self, ctx: RobotContext, name: str, data: Any) -> bool:
+    def timer(self, ctx: Context, name: str, data: Any) -> bool:
         """Retransmission of an unacknowledged hop."""
         if name == self.relay.timer_name:
             self.relay.retransmit(ctx, self.right)

@@ -21,8 +21,8 @@ class _Path:
         self.ctx = [FakeContext(id=i) for i in range(n)]
         self.waves = []
         for i in range(n):
-            wave = EchoWave(ReliableLinks(0.06), self._vote, self._decide)
-            wave.neighbours = tuple(j for j in (i - 1, i + 1) if 0 <= j < n)
+            nbs = tuple(j for j in (i - 1, i + 1) if 0 <= j < n)
+            wave = EchoWave(ReliableLinks(0.06), self._vote, self._decide, neighbours=nbs)
             self.waves.append(wave)
         self.voted: list[int] = []
 
@@ -97,3 +97,20 @@ def test_probe_payload_is_forwarded_unchanged():
     net.waves[0].start(net.ctx[0], 7, ("decision", 3))
     probes = [m for m in net.pump() if isinstance(m, Probe)]
     assert {(p.k, p.payload) for p in probes} == {(7, ("decision", 3))}
+
+
+def test_a_wave_refuses_to_start_without_neighbours() -> None:
+    import pytest
+
+    from swarm_des.testing import FakeContext
+
+    wave = EchoWave(ReliableLinks(0.06), lambda c, k, p: True, lambda c, k, p, ok: None)
+    with pytest.raises(RuntimeError, match="EchoWave.neighbours unknown"):
+        wave.start(FakeContext(id=3), 1, None)
+    alone = EchoWave(
+        ReliableLinks(0.06), lambda c, k, p: True, lambda c, k, p, ok: None, neighbours=()
+    )
+    decided = []
+    alone.decide = lambda c, k, p, ok: decided.append((k, ok, alone.count))
+    alone.start(FakeContext(id=3), 1, None)
+    assert decided == [(1, True, 1)]  # a robot that really is alone decides at once

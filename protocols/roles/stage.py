@@ -1,0 +1,49 @@
+"""Role assignment as mission stages: by claims on the network (``roles``), and by one
+wave around the loop that hands out the loop order (``order``) or the roles themselves
+(``ring-roles``).
+
+``roles`` ends when the robot learns the assignment is final; the ring waves end when the
+token has passed the robot, and spread on their own (robot 0 starts them, a design
+parameter as the consensus root is).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from protocols.base import Context, MissionMemory, StageSpec
+from protocols.blocks.stage import StageProtocol
+from protocols.roles.protocol import RolesRobot
+from protocols.roles.ring import RingRoles
+
+__all__ = ["ORDER", "RING_ROLES", "ROLES"]
+
+
+def _final(protocol: Any) -> bool:
+    return bool(protocol.final)
+
+
+def _take_role(protocol: Any, memory: MissionMemory, robot_id: int) -> None:
+    if protocol.role is not None:
+        memory.role = int(protocol.role[robot_id])
+
+
+def _ring_wave(memory: MissionMemory, learnt: str) -> StageProtocol:
+    def got(ctx: Context, value: int) -> None:
+        memory.finish(**{learnt: value})
+
+    root = memory.robot_id == 0
+    return StageProtocol(RingRoles(memory.left, memory.right, root, got, memory.plan.reshape.rto))
+
+
+ROLES = StageSpec(
+    name="roles",
+    make=lambda m: RolesRobot(m.plan.roles),
+    done=_final,
+    harvest=_take_role,
+    needs_role=True,
+)
+
+ORDER = StageSpec(name="order", make=lambda m: _ring_wave(m, "order"), spread="wave")
+
+RING_ROLES = StageSpec(name="ring-roles", make=lambda m: _ring_wave(m, "role"), spread="wave")
