@@ -168,3 +168,13 @@ def test_the_kernel_has_no_import_cycle():
                     graph.add_edge(name, target)
     cycles = list(nx.simple_cycles(graph))
     assert not cycles, f"import cycles in the kernel: {cycles}"
+
+
+def test_every_stage_package_has_its_parts():
+    for stage in STAGES:
+        folder = ROOT / "protocols" / stage
+        assert (folder / "protocol.py").exists(), f"protocols/{stage} has no protocol.py"
+        if stage != "missions":
+            assert (folder / "cli.py").exists(), f"protocols/{stage} has no cli.py"
+    for stage in ("aggregation", "consensus", "roles", "loop_formation", "reshape"):
+        assert (ROOT / "protocols" / stage / "stage.py").exists(), f"{stage} has no stage.py"

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
@@ -38,6 +38,7 @@ from protocols.blocks.echo_wave import EchoWave
 from protocols.blocks.groupsize import GroupReport, GroupTree
 from protocols.blocks.reliable import ReliableLinks
 from protocols.blocks.silence import SilenceWatch
+from protocols.consensus.messages import Commit, State
 from swarm_des.validate import check_fields
 
 __all__ = ["NO_WAVE", "Commit", "ConsensusParams", "ConsensusRobot", "State"]
@@ -133,32 +134,6 @@ class ConsensusParams:
                 "tie_break", "eager_groups", "push_majority", "eager_update", "senior_leader",
             ),
         )  # fmt: skip
-
-
-class State(NamedTuple):
-    """A robot's state message: distribution, echoes, group report, known aborted wave.
-
-    Every field is a snapshot the sender never changes afterwards (``p`` is read-only and
-    ``echo`` a fresh dict per message), so all copies of a broadcast can share it. (A named
-    tuple, not a frozen dataclass: one is built per broadcast, and a frozen dataclass's
-    constructor costs four times as much.)
-    """
-
-    seq: int
-    version: int
-    p: Any  # the distribution: a read-only numpy array (or any sequence of floats)
-    echo: dict[int, int]  # neighbour -> version of its distribution the sender holds
-    group: Any  # GroupReport on a graph, ArcReport on a loop
-    aborted: tuple[int, int]
-    fixed: bool = False  # the sender's distribution will never change again (stubborn)
-
-
-@dataclass(frozen=True, slots=True)
-class Commit:
-    """Wave ``k`` succeeded: every robot commits ``decision``."""
-
-    k: tuple[int, int]
-    decision: int
 
 
 class ConsensusRobot(Protocol):

@@ -16,35 +16,14 @@ Two variants:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 from protocols.base import Context, Protocol
 from protocols.blocks.announce import Announce
 from protocols.blocks.reliable import ReliableLinks
+from protocols.gossip.messages import Best, Done, Wave
 
 __all__ = ["Best", "Done", "EchoMax", "GossipMax", "Wave"]
-
-
-@dataclass(frozen=True, slots=True)
-class Wave:
-    """A token of the echo wave started by ``origin`` (forward or echo)."""
-
-    origin: int
-
-
-@dataclass(frozen=True, slots=True)
-class Done:
-    """The wave of ``leader`` completed: ``leader`` is the component's maximum."""
-
-    leader: int
-
-
-@dataclass(frozen=True, slots=True)
-class Best:
-    """Gossip of the largest id known to the sender."""
-
-    value: int
 
 
 class EchoMax(Protocol):

@@ -13,7 +13,12 @@ from swarm_des.config import SwarmConfig
 from swarm_des.simulation import Simulation
 from swarm_des.trace import RunResult
 
-__all__ = ["LoopFormationOutcome", "loop_formed", "run_loop_formation"]
+__all__ = ["LoopFormationOutcome", "loop_arena_side", "loop_formed", "run_loop_formation"]
+
+
+def loop_arena_side(robots: int) -> float:
+    """Side of the square arena of the demos for ``robots`` robots: 8 (N/30)^(1/1.3)."""
+    return round(8.0 * (robots / 30.0) ** (1.0 / 1.3), 3)
 
 
 def loop_formed(stages: list[Any], roles: list[int]) -> bool:
@@ -51,7 +56,7 @@ class _FormedWatch:
         stages = [p.stage for p in sim.protocols]
         if self.first is None and loop_formed(stages, self.roles):
             self.first = sim.now
-        return all(s.finished and s.relay.pending is None and s.set_left is None for s in stages)
+        return all(s.finished and not s.hop_pending and s.set_left is None for s in stages)
 
 
 def run_loop_formation(
@@ -83,7 +88,7 @@ def run_loop_formation(
         Simulated-time cap.
     """
     if config is None:
-        side = round(8.0 * (robots / 30.0) ** (1.0 / 1.3), 3)
+        side = loop_arena_side(robots)
         config = SwarmConfig(robots=robots, arena=(side, side), dormant=(0.0, 0.0))
     if roles is None:
         roles = np.random.default_rng([seed, 0x100F]).permutation(robots).tolist()

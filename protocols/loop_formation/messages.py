@@ -1,0 +1,92 @@
+"""The messages of loop formation: beacons of the loop, pairing, insertion handshakes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = [
+    "InsertAck",
+    "InsertNack",
+    "InsertReq",
+    "LoopBeacon",
+    "PairAck",
+    "PairCancel",
+    "PairNack",
+    "PairReq",
+    "SetLeft",
+    "SetLeftAck",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class LoopBeacon:
+    """A loop robot's periodic broadcast: what climbers need, and the membership set."""
+
+    role: int
+    left: int
+    right: int
+    right_role: int
+    members: int  # bitmask of the loop's robot ids (grow-only)
+
+
+@dataclass(frozen=True, slots=True)
+class PairReq:
+    """The founder asks a free robot to form a 2-robot loop."""
+
+    role: int
+
+
+@dataclass(frozen=True, slots=True)
+class PairAck:
+    """A free robot accepts to pair with the founder."""
+
+    role: int
+
+
+@dataclass(frozen=True, slots=True)
+class PairNack:
+    """The robot is not free."""
+
+
+@dataclass(frozen=True, slots=True)
+class PairCancel:
+    """The founder paired with another robot meanwhile: the acker is free again."""
+
+
+@dataclass(frozen=True, slots=True)
+class InsertReq:
+    """A climber asks its key for the slot between the key and ``right``."""
+
+    role: int
+    right: int
+
+
+@dataclass(frozen=True, slots=True)
+class InsertAck:
+    """The key let the climber in: its neighbours are now (key, ``right``)."""
+
+    right: int
+    right_role: int
+
+
+@dataclass(frozen=True, slots=True)
+class InsertNack:
+    """Refused: the key's right neighbour is ``right`` (re-test the slot against it)."""
+
+    right: int
+    right_role: int
+
+
+@dataclass(frozen=True, slots=True)
+class SetLeft:
+    """From a robot just inserted to its right neighbour: your left is ``left``, not ``old``."""
+
+    left: int
+    old: int
+
+
+@dataclass(frozen=True, slots=True)
+class SetLeftAck:
+    """Acknowledges :class:`SetLeft`."""
+
+    left: int

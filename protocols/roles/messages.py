@@ -1,0 +1,69 @@
+"""The messages of role assignment: claims, relayed batches, digests and finality."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Claim", "ClaimBatch", "Entry", "Final", "SeqDigest"]
+
+#: One entry of a view, and of a batch: ``(source, seq, role, value)``, robot ``source``
+#: holds ``role`` with preference ``value`` (its ``seq``-th claim). The claimant makes the
+#: tuple once; views and relayed copies share it by reference, as it never changes.
+Entry = tuple[int, int, int, float]
+
+
+@dataclass(frozen=True, slots=True)
+class Claim:
+    """Robot ``source`` holds ``role`` with preference ``value`` (its ``seq``-th claim);
+    ``hops`` is the sender's distance from the source."""
+
+    source: int
+    role: int
+    value: float
+    seq: int
+    hops: int
+
+
+@dataclass(frozen=True, slots=True)
+class ClaimBatch:
+    """Several entries at once (relayed claims, or an anti-entropy answer), in ascending
+    source order: ``entries[i]`` is an :data:`Entry` and ``hops[i]`` the sender's distance
+    from its source. Batches are short (about ten entries), so they are merged entry by
+    entry in plain Python.
+
+    ``answer`` marks an anti-entropy answer, sent to the one robot whose digest asked for
+    it; a relay batch is part of a flush that reached all the sender's neighbours."""
+
+    entries: tuple[Entry, ...]
+    hops: tuple[int, ...]
+    answer: bool = False
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    @property
+    def sources(self) -> tuple[int, ...]:
+        """The sources of the entries."""
+        return tuple(e[0] for e in self.entries)
+
+
+@dataclass(frozen=True, slots=True)
+class SeqDigest:
+    """The sequence number the sender holds for every source (-1 = none), as the immutable
+    bytes of an int64 array, and the sender's neighbours (whom its relays reach)."""
+
+    data: bytes
+    neighbours: tuple[int, ...] = ()
+
+    def seqs(self) -> np.ndarray:
+        """The sequence numbers as an array."""
+        return np.frombuffer(self.data, dtype=np.int64)
+
+
+@dataclass(frozen=True, slots=True)
+class Final:
+    """Finality wave ``k`` succeeded: every view is the same permutation for good."""
+
+    k: int
