@@ -49,7 +49,6 @@ def network_config(args: argparse.Namespace, env: ScenarioEnv) -> tuple[Placemen
     return placement, cfg
 
 
-
 def protocol_table(name: str, args: argparse.Namespace) -> dict[str, Any]:
     """The ``[protocol]`` table of ``config.toml``: the scenario name and its flags."""
     keys = (
