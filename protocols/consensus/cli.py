@@ -47,15 +47,15 @@ class ConsensusScenario(Scenario):
             action="append",
             default=[],
             metavar="IDS:OPTION",
-            help="forced robots (spec 2.7): their raw uniform for OPTION is set to 1 before "
-            "normalisation, e.g. 22,34,36:0 (repeatable)",
+            help="forced robots, as in the reference's experiment: their raw uniform for OPTION "
+            "is set to 1 before normalisation, e.g. 22,34,36:0 (repeatable)",
         )
         parser.add_argument(
             "--stubborn",
             action="append",
             default=[],
             metavar="IDS:OPTION[@K]",
-            help="stubborn robots (spec 2.7): after K updates (rounds in --mode rounds; "
+            help="stubborn robots, as in the reference: after K updates (rounds in --mode rounds; "
             "default 5) they set OPTION to 1 and never update again, e.g. 8,9,20:1@5",
         )
         parser.add_argument(

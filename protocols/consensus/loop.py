@@ -1,4 +1,4 @@
-"""Decision making (spec 5.1) and one-to-one role assignment (5.2) on a closed loop.
+"""Decision making and one-to-one role assignment on a closed loop (the reference's demo_2.py).
 
 Each robot knows its left and right loop neighbours and its loop order (right-steps from
 the loop's first robot), as the loop-formation stage leaves them. It runs the free-running

@@ -1,4 +1,4 @@
-"""Probabilistic collective decision making, free-running and asynchronous (spec 2.9, Mode B).
+"""Probabilistic collective decision making, free-running and asynchronous ("Mode B").
 
 Every robot holds a preference distribution over ``d`` options and talks only to the
 robots it senses. The numerical rule is that of the reference (:mod:`protocols.rules`);
@@ -146,11 +146,13 @@ class ConsensusRobot(Protocol):
         The robot's initial distribution (default: drawn from its own stream).
     stubborn : tuple of (int, int), optional
         ``(option, k)``: after its k-th update the robot sets ``p[option] = 1``, renormalises,
-        and never updates again (spec 2.7: the reference does it after 5 iterations).
+        and never updates again (the reference's commented-out stubborn experiment does it
+        after 5 updates).
     forced : int, optional
-        A forced ("command") robot (spec 2.7): when it draws its own initial distribution,
-        this option's raw uniform is set to 1 before normalisation. (With ``initial`` given,
-        force the rows there: :func:`protocols.rules.initial_preferences` takes ``forced``.)
+        A forced ("command") robot, as in the reference's commented-out experiment: when it
+        draws its own initial distribution, this option's raw uniform is set to 1 before
+        normalisation. (With ``initial`` given, force the rows there:
+        :func:`protocols.rules.initial_preferences` takes ``forced``.)
 
     Attributes
     ----------
@@ -428,7 +430,7 @@ class ConsensusRobot(Protocol):
         nbs = self.neighbours
         if self.stubborn is not None and self.updates >= self.stubborn[1] and not self.frozen:
             self._set_p(ctx, rules.force_option(self.p, self.stubborn[0]))
-            self.frozen_by_stubborn = True  # from now on it never updates (spec 2.7)
+            self.frozen_by_stubborn = True  # from now on it skips its updates, as in the reference
         if self._news == 0 and self._news_fixed == 0:
             return  # rule (i): nothing new
         nb_msg = self._nb_msg

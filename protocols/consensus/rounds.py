@@ -1,4 +1,4 @@
-"""Round-synchronised consensus (spec 2.9, Mode A): the reference's rule, step for step.
+"""Round-synchronised consensus ("Mode A"): the reference's lock-step rule, step for step.
 
 Each robot computes round k+1 only when it holds round k from every neighbour (an
 alpha-synchroniser over reliable links, so latency, loss and reordering change timing,

@@ -150,8 +150,8 @@ def run_consensus_sim(
     """Run the free-running consensus on a placed network.
 
     ``stubborn`` maps a robot to ``(option, k)`` and ``forced`` a robot to its forced option
-    (spec 2.7; see :class:`protocols.consensus.protocol.ConsensusRobot`). With ``initial``
-    given, the forced options are applied to its raw rows' robots by
+    as in the reference's experiments (see :class:`protocols.consensus.protocol.ConsensusRobot`).
+    With ``initial`` given, the forced options are applied to its raw rows' robots by
     :func:`protocols.rules.initial_preferences` instead: pass them there.
     ``robot_type`` replaces the robot class (tests inject broken variants to show the
     observer catches them).
