@@ -1,11 +1,14 @@
 """Centralised lock-step engines of the consensus and role-assignment rules (test oracles).
 
-These reproduce the reference algorithms (spec consensus_and_roles.md, 2.3 and 3.5) with
-global knowledge: exact group sizes, a global stop test and precomputed gradients. They are
-baselines and oracles for the asynchronous protocols, never a robot's behaviour.
+These reproduce the reference programs trigridnet_probabilistic_consensus.py and
+trigridnet_role_assignment.py with global knowledge: exact group sizes, a global stop test and
+precomputed gradients. They are baselines and oracles for the asynchronous protocols, never a
+robot's behaviour.
 
 ``legacy_rng(seed)`` gives the legacy Mersenne-Twister stream (``RandomState(seed)``),
-with whose draws the reference figures of spec section 8 are reproducible run for run.
+with whose draws (seeds 0-9; ``rand(n, d)`` for consensus, ``rand(n, n)`` for role
+preferences) the reference's lock-step iteration and transmission counts are reproducible run
+for run.
 
 Examples
 --------
@@ -49,8 +52,8 @@ def _neighbour_lists(graph: nx.Graph) -> list[list[int]]:
 
 @dataclass(frozen=True)
 class Stubborn:
-    """Stubborn robots (spec 2.7): at ``at_step`` they set ``P[option] = 1``, renormalise and
-    stop updating; they still count in group sizes and never block the stop test."""
+    """Stubborn robots (the reference's experiment): at ``at_step`` they set ``P[option] = 1``,
+    renormalise and stop updating; they still count in group sizes and never block the stop test."""
 
     robots: tuple[int, ...]
     option: int
@@ -100,7 +103,7 @@ def run_consensus(
     max_steps: int = 10_000,
     track_entropy: bool = False,
 ) -> ConsensusOutcome:
-    """Run the reference's synchronous probabilistic consensus (spec 2.3).
+    """Run the reference's synchronous probabilistic consensus, one lock-step iteration a step.
 
     Parameters
     ----------
@@ -205,7 +208,7 @@ def _weight(size: int, decision: int, d: int, tie_break: bool) -> float:
     return rules.tie_break_weight(float(size), int(decision), d) if tie_break else float(size)
 
 
-# ---- role assignment (spec 3.5) --------------------------------------------------------
+# ---- role assignment (the reference's trigridnet_role_assignment.py) -------------------
 
 
 @dataclass(frozen=True)
@@ -257,7 +260,7 @@ def run_roles(
     tie: str = "ge",
     max_rounds: int = 10_000,
 ) -> RolesOutcome:
-    """Run the reference's synchronous role assignment with gradient relay (spec 3.5).
+    """Run the reference's synchronous role assignment, claims relayed along BFS gradients.
 
     Parameters
     ----------

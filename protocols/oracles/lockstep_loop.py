@@ -1,4 +1,4 @@
-"""Centralised lock-step engines of decision making and role assignment on a loop (spec 5.1, 5.2).
+"""Lock-step engines of decision making and role assignment on a loop (the reference's demo_2.py).
 
 Robot i sits at loop order i: its left neighbour is i-1 and its right neighbour i+1 (mod N).
 Groups are maximal arcs (equal argmax for decisions; argmax increasing by one to the right
