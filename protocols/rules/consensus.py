@@ -1,4 +1,4 @@
-"""Consensus and role-assignment rules (consensus_and_roles spec, 2.2-2.5, 3.5-3.8, 5.1-5.2).
+"""Consensus and role-assignment rules (the reference's trigridnet programs and demo_2.py).
 
 Rows are preference distributions over d options. Pure functions over numbers and numpy
 arrays; randomness only through an explicit ``numpy.random.Generator``. The asynchronous
@@ -30,7 +30,7 @@ def initial_preferences(
     n, d : int
         Number of robots and of options.
     forced : dict of int to int, optional
-        Forced robots (spec 2.7): ``P[i][option] = 1`` before normalisation.
+        Forced robots (the reference's experiment): ``P[i][option] = 1`` before normalisation.
 
     Returns
     -------
@@ -44,7 +44,7 @@ def initial_preferences(
 
 
 def force_option(row: np.ndarray, option: int) -> np.ndarray:
-    """Set ``row[option] = 1`` and renormalise (forced and stubborn robots, spec 2.7)."""
+    """Set ``row[option] = 1`` and renormalise (the reference's forced and stubborn robots)."""
     out = np.array(row, dtype=float)
     out[option] = 1.0
     return out / out.sum()
@@ -132,8 +132,8 @@ def weighted_average(
 
 
 def tie_break_weight(size: float, decision: int, d: int) -> float:
-    """Group weight with the deterministic tie-break bonus ``0.5 (d - D)/d`` (spec 5.1), so two
-    equal-size groups are never symmetric."""
+    """Group weight with the deterministic tie-break bonus ``0.5 (d - D)/d``, so two equal-size
+    groups are never symmetric (the fix for the reference's equal-split loop stalemate)."""
     return size + 0.5 * (d - decision) / d
 
 
@@ -161,7 +161,7 @@ def consensus_update(
     *,
     sharpen_allowed: bool = True,
 ) -> tuple[np.ndarray, bool]:
-    """One robot's consensus update from a snapshot of its closed neighbourhood (spec 2.3).
+    """The reference's consensus update of one robot from a snapshot of its closed neighbourhood.
 
     Agreeing (every neighbour has the robot's argmax): equal average, then sharpening if the
     snapshot spread is below the threshold. Otherwise group-size weighted averaging.
@@ -243,12 +243,12 @@ def consensus_update_stacked(
 
 
 def shift_left(row: np.ndarray) -> np.ndarray:
-    """A left loop neighbour preferring r implies r+1: ``out[k] = row[k-1]`` (spec 5.2)."""
+    """A left loop neighbour preferring r implies r+1: ``out[k] = row[k-1]`` (as in demo_2)."""
     return np.roll(row, 1)
 
 
 def shift_right(row: np.ndarray) -> np.ndarray:
-    """A right loop neighbour preferring r implies r-1: ``out[k] = row[k+1]`` (spec 5.2)."""
+    """A right loop neighbour preferring r implies r-1: ``out[k] = row[k+1]`` (as in demo_2)."""
     return np.roll(row, -1)
 
 

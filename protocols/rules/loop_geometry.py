@@ -4,7 +4,7 @@ Everything here works on *relative* positions (other minus self), as a robot sen
 on plain floats: a control tick handles two or three vectors, where numpy's per-call cost
 would dominate.
 
-Conventions (spec section 0): a loop robot's left neighbour is its predecessor and its right
+Conventions (the reference's): a loop robot's left neighbour is its predecessor and its right
 neighbour its successor; walking right goes counter-clockwise and the role rises by 1 (mod N).
 The interior angle is swept counter-clockwise from the ray to the right neighbour to the ray
 to the left one, in [0, 2*pi).
@@ -80,7 +80,7 @@ def sma_feedback(
     k_bend: float = 0.8,
     guard: tuple[float, float] | None = None,
 ) -> Feedback:
-    """Shape-memory-alloy feedback of a loop robot (spec section 2.6).
+    """Shape-memory-alloy feedback of a loop robot (the reference's SMA springs).
 
     ``fb = k_lin (d_l - D) u_l + k_lin (d_r - D) u_r + k_bend (target - theta) u_in``: each
     neighbour is a linear spring of rest length D, and the angle error a torsion spring along
@@ -133,7 +133,7 @@ def spring_velocity(px: float, py: float, spacing: float, gain: float) -> tuple[
 def orbit_velocity(kx: float, ky: float, radius: float, speed: float) -> tuple[float, float]:
     """Counter-clockwise orbit around a key robot at relative position (kx, ky).
 
-    The continuous form of the reference's law-of-cosines step (spec sections 2.4 and 11.1):
+    The continuous form of the reference's law-of-cosines orbit step, as a velocity:
     the radial part ``speed * clamp((radius - d) / step, -1, 1)`` with a step of one tick at
     ``speed`` (0.05), the rest of the speed tangential, so the robot closes in from far away,
     backs off when too close, and circles at ``radius`` in between.
@@ -175,7 +175,8 @@ def slot_offset(role: int, left_role: int, n: int) -> int:
 def between(left_role: int, role: int, right_role: int, n: int) -> bool:
     """Whether ``role`` falls strictly between the roles of a slot's two ends, going right.
 
-    The slot wraps past role n-1 when ``right_role`` is not above ``left_role`` (spec 3.4).
+    The slot wraps past role n-1 when ``right_role`` is not above ``left_role`` (the reference's
+    climbing test).
 
     Examples
     --------

@@ -1,4 +1,4 @@
-"""Motion rules of aggregation and line and loop formation (formation spec, sections 0-5).
+"""Motion rules of aggregation and line and loop formation, after the reference's programs.
 
 Pure geometry: vectors are numpy arrays or pairs of floats, headings are radians. No robot
 state lives here. The scalar loop geometry of reshaping is in :mod:`protocols.rules.loop_geometry`.
@@ -34,7 +34,10 @@ def heading_vector(heading: float, speed: float = 1.0) -> tuple[float, float]:
 
 
 def orbit_heading(rel_centre: np.ndarray, radius: float, step: float, direction: int = 1) -> float:
-    """Heading of one counter-clockwise (or clockwise) orbit step around a centre (spec 2.4).
+    """Heading of one counter-clockwise (or clockwise) orbit step around a centre.
+
+    The reference's "rotate around host" step: outside the band ``radius +- step`` head
+    straight in or out, inside it the law of cosines gives the heading onto the circle.
 
     Parameters
     ----------
@@ -61,7 +64,8 @@ def orbit_heading(rel_centre: np.ndarray, radius: float, step: float, direction:
     theta = wrap(to_centre + math.pi)  # direction centre -> robot
     if d + step < radius or d == 0.0:
         return theta
-    # Law of cosines; clamped because the band edges give |x| = 1 up to rounding (quirk 12.2).
+    # Law of cosines; clamped: at the band edges |x| = 1 up to rounding, where the reference's
+    # unclamped acos can raise a domain error.
     x = (d * d + step * step - radius * radius) / (2.0 * d * step)
     alpha = math.acos(min(1.0, max(-1.0, x)))
     return wrap(theta + direction * (math.pi - alpha))
@@ -70,7 +74,7 @@ def orbit_heading(rel_centre: np.ndarray, radius: float, step: float, direction:
 def spring_sum(
     rel: Iterable[tuple[float, float]], spacing: float, gain: float = 0.5
 ) -> tuple[float, float]:
-    """Multi-neighbour spring sum ``sum_j gain * (d_j - D) * unit(p_j - p)`` (spec 2.5).
+    """Multi-neighbour spring sum ``sum_j gain * (d_j - D) * unit(p_j - p)`` (demo_1's rule).
 
     Plain floats, no numpy: the protocols call it every control step with two to six
     neighbours, where numpy's per-call overhead would dominate. Neighbours at distance 0
@@ -101,16 +105,16 @@ def spring_sum(
 
 
 def dead_zone(vec: np.ndarray, threshold: float) -> bool:
-    """True when ``|vec| < threshold``: the bang-bang rules stand still (spec 2.5, 2.6)."""
+    """True when ``|vec| < threshold``: the bang-bang rules stand still (reference dead zones)."""
     return math.hypot(vec[0], vec[1]) < threshold
 
 
 def des_solver(p_left: np.ndarray, p_right: np.ndarray, leg: float) -> np.ndarray:
     """Apex of the isosceles triangle with legs ``leg`` on the outer side of ``left -> right``.
 
-    Spec 2.7: for a CCW loop the outer side of the chord from ``left`` to ``right`` is
-    ``rot90ccw(p_left - p_right)``.  When the chord is ``>= 2 leg`` (or degenerate) the
-    midpoint is returned.
+    As in the reference's loop_formation.py: for a CCW loop the outer side of the chord from
+    ``left`` to ``right`` is ``rot90ccw(p_left - p_right)``.  When the chord is ``>= 2 leg`` (or
+    degenerate) the midpoint is returned.
 
     Parameters
     ----------
@@ -136,7 +140,7 @@ def des_solver(p_left: np.ndarray, p_right: np.ndarray, leg: float) -> np.ndarra
 def deviate_from_normal(
     v: np.ndarray, normal: np.ndarray, threshold: float = np.pi / 18, deviation: float = np.pi / 9
 ) -> np.ndarray:
-    """Anti-perpendicular wall deviation (spec 2.3), on an already reflected heading.
+    """Anti-perpendicular wall deviation (the reference demos'), on an already reflected heading.
 
     A heading leaving a wall within ``threshold`` of its inward normal is turned a further
     ``deviation`` away from the normal, so that a robot cannot shuttle forever on one line.
