@@ -1,14 +1,15 @@
-"""Line and loop formations by merging (spec sections 5 and 6), on the aggregation FSM.
+"""Line and loop formations by merging, on the aggregation FSM.
 
+They follow the reference's line_formation_2.py and loop_formation.py.
 A chain member keeps two key neighbours, ``left`` and ``right`` (-1 for a line's end).  A
-line's left is its low end; a loop is walked counter-clockwise to the right (spec 0).
+line's left is its low end; a loop is walked counter-clockwise to the right, as in the reference.
 
-* **Founding.** A pair is a line ``F - P`` or a two-robot loop (``left = right = partner``,
-  spec 11.4: then every insertion changes one field on each side, and the pair -> triangle ->
-  loop progression of spec 6 is just the first two insertions).
+* **Founding.** A pair is a line ``F - P`` or a two-robot loop (``left = right = partner``:
+  then every insertion changes one field on each side, and the reference's pair -> triangle
+  -> loop progression is just the first two insertions).
 * **Slots.** Slot ``(x, x.right)`` is owned by ``x``; a line's low end also owns its hanging
   slot ``(-1, x)``.  The owner arbitrates: one claim at a time, with a time-out (the
-  competing mechanism for line ends, and the serialisation of spec 11.5.3).
+  reference's competing mechanism for line ends; concurrent claims on a slot go in turn).
 * **Merging.** A free robot picks, among the open slots it can sense, the one whose
   destination is closest (line: the midpoint of the slot, or ``D`` beyond an end; loop: the
   outer apex ``des_solver``), asks its owner, moves there and sends ``Insert``.  Its two new
@@ -17,7 +18,7 @@ line's left is its low end; a loop is walked counter-clockwise to the right (spe
   beacons cannot undo a later insertion).
 * **Shape keeping.** Line robots keep spacing ``D`` to their neighbours with a weaker
   straightening term (a 30-robot line is longer than the arena, so it must bend); loop robots
-  aim at ``des_solver(left, right)`` and keep away from non-key members (spec 6 physics).
+  aim at ``des_solver(left, right)`` and keep away from non-key members, as in the reference.
 * **Broken links.** A key neighbour unseen for ``lost_after`` breaks the chain: the group
   disbands (flood with ``winner = BROKEN``), even when dominant.
 """
@@ -134,7 +135,7 @@ class ChainAggregation(AggregationProtocol):
 
         A beacon older than the neighbour's slot (a join or pair request still in flight
         when it was sent) proves nothing: only a newer slot, or the same slot outside any
-        request, does (spec 11.5.1: act on fresh information only).
+        request, does (act on fresh information only).
         """
         if b.group is not None and b.group.gid == self.gid:
             return False
@@ -358,7 +359,7 @@ class ChainAggregation(AggregationProtocol):
             return self.gain * 0.5 * (d - D) * r / d if d > 0 else np.zeros(2)
         v = self.gain * 0.5 * rules.des_solver(rel[a], rel[b], D)
         near = self._closest_non_key(ctx)
-        if near is not None:  # keep off members that are not my neighbours (spec 6)
+        if near is not None:  # keep off members that are not my neighbours (as in the reference)
             speed = float(np.hypot(v[0], v[1]))
             v = -rules.unit(near) * max(speed, 0.2)
         return v
@@ -379,7 +380,7 @@ class ChainAggregation(AggregationProtocol):
         return None if best is None else best[1]
 
     def _leave_heading(self, ctx: Context) -> float | None:
-        """Loop members leave outward (spec 6): ``rot90ccw(p_left - p_right)``."""
+        """Loop members leave outward, as in the reference: ``rot90ccw(p_left - p_right)``."""
         if not self.loop or self.cl < 0 or self.cl == self.cr:
             return None
         rel = {nb.id: (nb.dx, nb.dy) for nb in ctx.sense()}

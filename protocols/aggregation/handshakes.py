@@ -1,10 +1,11 @@
 """Free robots of the aggregation FSM: looking for a group, pairing and join handshakes.
 
-A mixin of :class:`~protocols.aggregation.protocol.AggregationProtocol` (spec 11.4): a free robot
-joins the closest member of the largest group it hears, else asks its closest free
-neighbour to pair (only pairs with a seed may found a group).  Every request carries the
+A mixin of :class:`~protocols.aggregation.protocol.AggregationProtocol`, with handshakes in
+place of the reference's instantaneous transitions: a free robot joins the closest member of
+the largest group it hears, else asks its closest free neighbour to pair (only pairs with a
+seed may found a group).  Every request carries the
 requester's fresh join slot ``k``, so an answer to an older request is recognised and
-cancelled with ``Leave`` (spec 11.5.2), and requests time out.
+cancelled with ``Leave``, and requests time out.
 """
 
 from __future__ import annotations

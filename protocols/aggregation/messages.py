@@ -1,6 +1,7 @@
 """Messages of the aggregation protocol and the distributed group record they carry.
 
-Everything a robot knows about groups arrives in these records (spec section 11.2-11.3):
+Everything a robot knows about groups arrives in these records (where the reference keeps
+groups centrally):
 
 * a group id is ``(founder, counter)`` packed into one int, so a disbanded id is never reused
   and stale beacons cannot alias a new group;
@@ -11,8 +12,8 @@ Everything a robot knows about groups arrives in these records (spec section 11.
   ``popcount(joined & ~left)`` never exceeds the true size;
 * the deadline is derived from the merged membership, ``t0 + 10 + 5 (|joined| - 2)``, so all
   replicas agree once their sets agree;
-* ``chain`` is the grow-only set of slots already inserted in a line or loop (the loop count
-  of the spec), used by the line and loop formations for their stage-end test.
+* ``chain`` is the grow-only set of slots already inserted in a line or loop (the reference's
+  global loop count), used by the line and loop formations for their stage-end test.
 """
 
 from __future__ import annotations
@@ -160,7 +161,7 @@ def merge_group(a: GroupInfo, b: GroupInfo) -> GroupInfo:
 
 @dataclass(frozen=True, slots=True)
 class Beacon:
-    """Periodic broadcast: who I am and what I believe (spec 11.2).
+    """Periodic broadcast: who I am and what I believe (state, seed flag, group record).
 
     ``group`` is ``None`` outside a group.  ``k`` is the index of the sender's latest join
     slot, which lets members tombstone stale slots of robots that are no longer with them.
@@ -239,7 +240,7 @@ class Leave:
 
 @dataclass(frozen=True, slots=True)
 class Disband:
-    """Flooded once by every member that accepts it (spec 11.3).
+    """Flooded once by every member that accepts it, before it goes dormant.
 
     ``winner`` is -1 for an expiry; otherwise the group that should survive and the size
     the sender believed it had.

@@ -1,7 +1,7 @@
 """Observer-side predicates and measurements of aggregation (never used by robots).
 
 The observer may read every robot's protocol and the link graph, but only to measure:
-these functions decide when the global predicate of spec section 10 first held (one group
+these functions decide when the reference's global stop test first held (one group
 of all robots, connected) and check the acceptance invariants at the end of a run.
 """
 

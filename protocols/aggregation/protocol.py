@@ -1,11 +1,11 @@
 """Aggregation (stage 1): dormant / active / in-group robots gather into one group.
 
-The robot state machine of spec section 3.1, made asynchronous and fully distributed as in
-section 11: a robot knows only what it senses, what its neighbours' beacons and messages
+The robot state machine of the reference's demo_1 aggregation, made asynchronous and fully
+distributed: a robot knows only what it senses, what its neighbours' beacons and messages
 told it, and what it remembers.
 
-* **dormant**: moves straight (walls reflect, with the anti-perpendicular deviation of
-  spec 2.3), ignores groups except that it keeps away from the largest one it hears, until
+* **dormant**: moves straight (walls reflect; a heading within 10 degrees of the normal turns
+  20 degrees further), ignores groups except that it keeps away from the largest one it hears, until
   its own timer fires.
 * **active**: a free robot.  On hearing a group member it sends ``JoinReq`` to the closest
   member of the largest group it hears; otherwise it sends ``PairReq`` to its closest free
@@ -85,7 +85,8 @@ class AggregationParams:
     spacing : float
         Desired spacing ``D`` (0.8 of the 0.65 range in the reference).
     spring_gain, dead_zone : float
-        The spring rule of spec 2.5.
+        The spring rule: step along ``sum_j gain (d_j - D) unit(p_j - p)`` unless its norm
+        is below ``dead_zone``.
     tolerance : float
         Arrival / spacing tolerance of the line and loop mergers.
     beacon_period : float
@@ -224,7 +225,8 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         return (self.joined & ~self.left).bit_count()
 
     def deadline(self) -> float:
-        """Group deadline derived from membership (spec 11.3); ``inf`` while dominant."""
+        """Group deadline derived from the merged membership, so replicas agree; ``inf`` while
+        dominant."""
         if self.dominant:
             return math.inf
         return self.t0 + self.p.group_life + self.p.join_bonus * (self.joined.bit_count() - 2)
@@ -419,7 +421,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         if self.state in _IN_GROUP and m.gid == self.gid:
             refuse = self.dominant and m.winner != BROKEN
             if m.winner >= 0 and (self.size_estimate, self.gid) >= (m.size_winner, m.winner):
-                refuse = True  # my estimate says we are the larger group (spec 11.3)
+                refuse = True  # my estimate says we are the larger group (ties by id)
             if refuse:
                 # The sender leaves all the same: stop counting it, or the estimate of
                 # a partly disbanded group would stay inflated for ever.
@@ -446,7 +448,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         self._become_active(ctx)
 
     def _leave_lost(self, ctx: Context) -> None:
-        """No same-group neighbour for a while (spec 11.5.5): leave singly, go dormant."""
+        """No same-group neighbour for a while (lost): leave singly, go dormant."""
         ctx.record("lost", gid=self.gid)
         self.dead[self.gid] = ctx.now
         self._go_dormant(ctx)
@@ -585,7 +587,8 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         ctx.set_velocity(float(v[0]), float(v[1]))
 
     def _member_motion(self, ctx: Context, loc: list) -> float:
-        """Network rule (spec 3.1 physics); returns the delay to the next control step."""
+        """Network rule (orbit a lone neighbour, else springs); returns the delay to the next
+        control step."""
         self._update_links(ctx, [nb.id for nb in loc])
         speed = ctx.config.speed
         if not loc:

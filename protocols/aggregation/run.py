@@ -39,7 +39,7 @@ __all__ = [
 
 
 def arena_side(robots: int) -> float:
-    """The spec's arena side ``8 (N / 30) ** (1 / 1.3)``."""
+    """The reference demos' arena side ``8 (N / 30) ** (1 / 1.3)``."""
     return 8.0 * (robots / 30.0) ** (1.0 / 1.3)
 
 
