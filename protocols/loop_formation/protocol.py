@@ -1,4 +1,4 @@
-"""Ordered loop formation by climbing (spec sections 3.4 and 11.4; demo_1 S4).
+"""Ordered loop formation by climbing (the reference's demo_1, its fourth stage).
 
 Robots with assigned roles disperse, then gather into one loop whose counter-clockwise
 order is the role order:
@@ -97,7 +97,7 @@ _MESSAGES = (
 
 @dataclass(frozen=True, kw_only=True)
 class LoopFormationParams:
-    """Parameters of loop formation (reference values from spec section 1.1 where it has them).
+    """Parameters of loop formation (the reference demos' values where they have them).
 
     Attributes
     ----------
@@ -111,13 +111,14 @@ class LoopFormationParams:
         Age (s) beyond which a beacon is not acted on.
     dead_zone : float
         Loop robots stand still when ``0.5 |fb|`` is below this and both sides exceed
-        ``crowd * spacing`` (spec 2.6 fixed-step mode).
+        ``crowd * spacing`` (the reference's fixed-step SMA).
     crowd : float
         Crowding guard, as a fraction of the spacing (0.85).
     k_lin, k_bend : float
         SMA constants (1.0, 0.8).
     side_margin : float
-        Margin of the 2-robot-loop side test (spec 11.5.6).
+        Margin of the 2-robot-loop side test: a climber inserts only when the cross product
+        exceeds it (near collinear, the side is unreliable).
     retry : float
         Seconds before a pairing or insertion request is repeated.
     rto : float
@@ -135,7 +136,7 @@ class LoopFormationParams:
         Dormant and free robots act every this many seconds instead of every tick.
     lost_pair : float
         A member of a 2-robot loop that has not sensed its partner for this long leaves it
-        (spec 11.5.5: lost robots).
+        (a lost robot).
     rest_poll : float
         A loop robot standing still in the dead zone acts every this many seconds.
     """
@@ -351,7 +352,7 @@ class LoopFormer:
             if self.founder and self.state == "free":
                 self._join(ctx, sender, sender, msg.role, 0)
             elif self.founder and sender not in (self.left, self.right):
-                # asked two robots in turn and both said yes: we kept the first (spec 11.5.2)
+                # asked two robots in turn and both said yes: we kept the first, cancel this one
                 ctx.send(sender, PairCancel())
         elif isinstance(msg, PairCancel):
             self._unpair(ctx, sender)
@@ -383,7 +384,7 @@ class LoopFormer:
 
     def _tick_dormant(self, ctx: Context) -> None:
         near = self._loop_robots_sensed(ctx)
-        if near:  # head straight away from the closest loop robot (spec 3.4, state -1)
+        if near:  # head straight away from the closest loop robot (as in the reference)
             nb = min(near, key=lambda b: b.dist)
             self._drive(ctx, math.atan2(-nb.dy, -nb.dx))
         else:

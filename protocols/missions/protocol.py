@@ -80,7 +80,7 @@ __all__ = [
 #: Stage names of the ``full`` mission, in order.
 FULL = ("aggregate", "decide", "roles", "loop", "reshape")
 #: Stage names of the ``loop-first`` mission (demo 2 order), in order: decision making and
-#: role assignment on the loop by its two neighbours (consensus_and_roles 5.1 and 5.2); the
+#: role assignment on the loop by its two neighbours (the reference's demo_2 loop rules); the
 #: ``order`` wave gives every robot its loop order, which the shifted role consensus needs.
 LOOP_FIRST = ("aggregate-loop", "decide-loop", "order", "roles-loop", "reshape")
 #: The same with the decision on the sensed network and roles straight from the order wave.

@@ -1,4 +1,4 @@
-"""Loop reshaping (spec sections 3.5 and 8, demo_2 S3): steer a closed loop to a target shape.
+"""Loop reshaping (the reference's demo_1 and demo_2 last stage): steer a loop to a target shape.
 
 Every loop robot knows its left and right neighbours (ids), its role and the target shape's
 interior angles (design knowledge: the shape catalogue). Each control tick it senses its two
@@ -46,7 +46,7 @@ PHASES = ("stretch", "reshape", "done")
 class ReshapeParams:
     """Parameters of loop reshaping.
 
-    The reference (spec section 1.1) uses k_lin 1.0, k_bend 0.8 and ``c / T`` = 0.5, with
+    The reference's demos use k_lin 1.0, k_bend 0.8 and ``c / T`` = 0.5, with
     global positions. Here a robot senses its neighbours only within 0.65, and with the
     reference constants the sides stretch to 0.87 while a circle folds into K or a hand, so
     the defaults are stiffer springs, a side guard and a higher gain; in lock-step trials

@@ -1,4 +1,6 @@
-"""One-to-one role assignment by claims, relay and conflict resolution (spec 3.8).
+"""One-to-one role assignment by claims, relay and conflict resolution (asynchronous).
+
+The reference's trigridnet_role_assignment.py made event-driven and loss-tolerant.
 
 Every robot claims its favourite role and tells everyone by relayed ``Claim`` messages
 (per-source sequence numbers: the latest claim wins, duplicates and stale copies are

@@ -7,7 +7,7 @@ after h hops takes role h and passes it on. The token is relayed hop by hop reli
 (:mod:`protocols.blocks.ring`); the last robot does not send it back to the root.
 
 This is the ``loop-first`` mission's role stage; the reference's demo 2 instead runs a
-shifted-distribution consensus on the loop (spec 7 and consensus_and_roles 5.2), which ends
+shifted-distribution consensus on the loop (each neighbour's vector rotated one role), which ends
 in the same kind of assignment (roles in loop order up to a common offset).
 """
 
