@@ -1,7 +1,7 @@
 """Benchmark: asynchronous consensus (Mode B) beside the lock-step engine, same seeds.
 
 For each network and d, every seed gives both engines the same initial distributions
-(the legacy stream of the spec's section 8, so lock-step medians are the reference's).
+(the legacy stream of ``legacy_rng(seed)``, so lock-step medians are the reference's).
 Prints median / max periods to commit (async) beside median / max iterations (lock-step),
 messages and wall seconds, and the median periods to the first instant of global agreement
 (observer), so the cost of distributed termination detection (commit - first) shows.

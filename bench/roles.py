@@ -1,7 +1,7 @@
 """Benchmark: asynchronous role assignment beside the lock-step engine, same preferences.
 
-Every seed gives both engines the same (N, N) preference matrix (the legacy stream of the
-spec's section 8, so lock-step medians are the reference's). Prints median / max periods to
+Every seed gives both engines the same (N, N) preference matrix (the legacy stream of
+``legacy_rng(seed)``, so lock-step medians are the reference's). Prints median / max periods to
 finality (async) beside median / max rounds (lock-step), messages sent (async; a batch of
 claims is one message) and message copies beside CLAIM transmissions (lock-step), and wall
 seconds.

@@ -104,7 +104,7 @@ def signed_area(points: np.ndarray) -> float:
 
 
 def interior_angles(points: np.ndarray, *, decimals: int | None = None) -> np.ndarray:
-    """Return the interior angle at every node (spec section 0 convention).
+    """Return the interior angle at every node (the reference's convention).
 
     The angle at node i, with left neighbour l = i-1 and right neighbour r = i+1, is the
     angle swept counter-clockwise from the ray i->r to the ray i->l, in [0, 2*pi). For a

@@ -1,4 +1,4 @@
-"""The motion rules of protocols/rules.py (spec sections 0 and 2)."""
+"""The motion rules of protocols.rules (the reference's orbit, spring, SMA and wall rules)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tests of the lock-step engines against the reference figures (spec section 8)."""
+"""Tests of the lock-step engines against the reference's medians (legacy stream, seeds 0-9)."""
 
 from __future__ import annotations
 
