@@ -50,7 +50,7 @@ REVERSAL = [
 
 
 def test_stubborn_minority_reverses_the_decision_from_the_cli(capsys):
-    # spec 2.7: forced top-right robots, then 20 stubborn robots committed to option 1
+    # the reference's experiment: forced top-right robots, then 20 stubborn robots for option 1
     assert main([*REVERSAL, "--leader", "senior"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["agreement"] and summary["decision"] == 1

@@ -121,7 +121,7 @@ def test_survives_heavy_loss_and_duplication():
 
 
 def test_committed_stubborn_minority_reverses_the_decision():
-    # the spec's experiment 2.7 on 100-3: forced top-right nodes, then 20 stubborn nodes that
+    # the reference's experiment on 100-3: forced top-right nodes, then 20 stubborn nodes that
     # commit to option 1 after their 5th update. With min-id leaders the growing stubborn
     # group's size estimate collapses each time a low-id border robot joins and leaves it
     # (median estimate 4 of 39 members), so half the seeds stalled 77:23; senior leaders
@@ -258,7 +258,7 @@ def test_a_crashed_neighbour_is_dropped_and_the_others_commit(when):
 
 
 def test_forced_robot_draws_its_option_as_argmax():
-    # spec 2.7: the raw uniform of the forced option is set to 1 before normalisation
+    # as in the reference: the raw uniform of the forced option is set to 1 before normalisation
     for option in (0, 1, 4):
         ctx = FakeContext(id=0, neighbours=(Neighbour(1, 0.5, 0.0, 0.5),))
         robot = ConsensusRobot(ConsensusParams(decisions=5), forced=option)

@@ -50,7 +50,7 @@ def test_default_initial_rows_are_the_lockstep_rows():
 
 
 def test_mode_a_equals_lockstep_with_forced_and_stubborn_robots():
-    # the spec's reversal experiment (2.7) on 100-3: the same steps and decision (1) as the
+    # the reference's reversal experiment on 100-3: the same steps and decision (1) as the
     # lock-step engine, whose stubborn robots turn at the start of iteration 5
     net = load_network("100-3")
     forced = dict.fromkeys((22, 34, 36, 50, 57, 61, 72, 87, 91, 92), 0)
