@@ -36,7 +36,7 @@ def _range_edges(pos: np.ndarray, comm_range: float) -> set[tuple[int, int]]:
     return set(zip(i.tolist(), j.tolist(), strict=True))
 
 
-def test_cartesian_checks_of_the_spec():
+def test_cartesian_checks_of_the_reference():
     got = to_cartesian([(1, 0), (0, 1), (1, -1), (-1, 1)])
     s = math.sqrt(3) / 2
     assert np.allclose(got, [[1, 0], [0.5, s], [0.5, -s], [-0.5, s]])
@@ -63,7 +63,7 @@ def test_neighbours_order_and_adjacency():
         ("500-1", 1224, 34),
     ],
 )
-def test_shipped_networks_match_the_spec(name, edges, diameter):
+def test_shipped_networks_match_the_reference(name, edges, diameter):
     net = load_network(name)
     g = net.to_graph()
     assert net.size == int(name.split("-")[0])

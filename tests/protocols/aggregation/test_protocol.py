@@ -49,7 +49,7 @@ def test_seed_robot_count():
         choose_seeds(30, 1.5, 0)
 
 
-def test_arena_side_of_the_spec():
+def test_arena_side_of_the_reference():
     assert arena_side(30) == pytest.approx(8.0)
     assert arena_side(100) == pytest.approx(20.20, abs=0.01)
 

@@ -11,7 +11,7 @@ from hypothesis.extra.numpy import arrays
 from protocols import rules
 
 
-def test_sharpening_multipliers_of_the_spec():
+def test_sharpening_multipliers_of_the_reference():
     m = rules.sharpening_multipliers(0.15, 30)
     assert m[0] == pytest.approx(0.027075, abs=1e-6)
     assert m[-1] == pytest.approx(0.039592, abs=1e-6)
