@@ -103,7 +103,8 @@ class AggregationParams:
     merge_timeout : float
         A line / loop merger that has not reached its slot after this gives up.
     group_life, join_bonus : float
-        Group life at creation and its extension per joiner (deadline rule of 11.3).
+        Group life at creation and its extension per joiner: the deadline is
+        ``t0 + group_life + join_bonus * (members - 2)``.
     lost_after : float
         A member with no same-group neighbour for this long leaves (goes dormant).
     dead_memory : float
