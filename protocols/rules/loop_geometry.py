@@ -4,7 +4,7 @@ Everything here works on *relative* positions (other minus self), as a robot sen
 on plain floats: a control tick handles two or three vectors, where numpy's per-call cost
 would dominate.
 
-Conventions (the reference's): a loop robot's left neighbour is its predecessor and its right
+Conventions, as in the reference: a loop robot's left neighbour is its predecessor and its right
 neighbour its successor; walking right goes counter-clockwise and the role rises by 1 (mod N).
 The interior angle is swept counter-clockwise from the ray to the right neighbour to the ray
 to the left one, in [0, 2*pi).

@@ -105,7 +105,7 @@ def spring_sum(
 
 
 def dead_zone(vec: np.ndarray, threshold: float) -> bool:
-    """True when ``|vec| < threshold``: the bang-bang rules stand still (reference dead zones)."""
+    """True when ``|vec| < threshold``: the reference's bang-bang rules stand still."""
     return math.hypot(vec[0], vec[1]) < threshold
 
 
@@ -140,7 +140,7 @@ def des_solver(p_left: np.ndarray, p_right: np.ndarray, leg: float) -> np.ndarra
 def deviate_from_normal(
     v: np.ndarray, normal: np.ndarray, threshold: float = np.pi / 18, deviation: float = np.pi / 9
 ) -> np.ndarray:
-    """Anti-perpendicular wall deviation (the reference demos'), on an already reflected heading.
+    """The reference demos' anti-perpendicular wall deviation, on an already reflected heading.
 
     A heading leaving a wall within ``threshold`` of its inward normal is turned a further
     ``deviation`` away from the normal, so that a robot cannot shuttle forever on one line.
