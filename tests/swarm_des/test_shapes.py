@@ -11,7 +11,8 @@ import pytest
 from swarm_des import shapes as S
 from swarm_des.errors import ConfigError, DataFileError
 
-SHARED = Path(__file__).resolve().parents[3] / "shared" / "data" / "shapes"
+PACKAGE_SHAPES = Path(S.__file__).resolve().parent / "data" / "shapes"  # shipped catalogue
+LOOP_DATA = Path(__file__).resolve().parents[1] / "data" / "loop-data"  # tests/data
 
 
 def regular(n: int) -> np.ndarray:
@@ -56,7 +57,7 @@ def test_catalogue_files_ccw_angle_sum(name: str, n: int) -> None:
 
 
 def test_catalogue_angles_equal_file_angles_where_equilateral() -> None:
-    raw = np.loadtxt(SHARED / "30-star.csv", delimiter=",", skiprows=1)
+    raw = np.loadtxt(PACKAGE_SHAPES / "30-star.csv", delimiter=",", skiprows=1)
     assert np.allclose(S.catalogue_shape("star", 30).angles, S.interior_angles(raw), atol=1e-9)
 
 
@@ -140,9 +141,7 @@ def test_clockwise_rejected(tmp_path: Path) -> None:
 
 
 def test_reference_clockwise_file_rejected() -> None:
-    path = SHARED / "loop-data" / "100-4.csv"
-    if not path.exists():
-        pytest.skip("shared data not available")
+    path = LOOP_DATA / "100-4.csv"
     with pytest.raises(DataFileError, match="100-4.csv:2: clockwise"):
         S.load_shape(path)
 
@@ -170,7 +169,7 @@ def test_unequal_sides_rejected_with_line(tmp_path: Path) -> None:
 
 def test_closing_edge_tolerance(tmp_path: Path) -> None:
     # K's reference file closes with 0.532: accepted by the wide closing tolerance ...
-    assert S.load_shape(SHARED / "30-K.csv" if SHARED.exists() else S._catalogue_file("K", 30))
+    assert S.load_shape(PACKAGE_SHAPES / "30-K.csv")
     # ... but not by a strict one
     with pytest.raises(DataFileError, match=r"30-K.csv:31: unequal sides: the closing side"):
         S.load_shape(S._catalogue_file("K", 30), closing_tolerance=0.05)

@@ -18,7 +18,7 @@ from swarm_des.shapes import CATALOGUE, catalogue_shape, get_shape, load_shape
 from swarm_des.testing import FakeContext
 from swarm_des.world import Neighbour
 
-SHARED = Path(__file__).resolve().parents[3] / "shared" / "data" / "shapes" / "loop-data"
+LOOP_DATA = Path(__file__).resolve().parents[2] / "data" / "loop-data"  # tests/data
 
 
 # ---- geometry rules --------------------------------------------------------------------------
@@ -239,9 +239,7 @@ def test_reshape_every_catalogue_shape_n30(name: str) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("stem", ["30-1", "30-4", "30-7"])
 def test_reshape_to_reference_random_polygons(stem: str) -> None:
-    path = SHARED / f"{stem}.csv"
-    if not path.exists():
-        pytest.skip("shared data not available")
+    path = LOOP_DATA / f"{stem}.csv"
     out = run_reshape(get_shape(path, 30), seed=2)
     assert out.completed
 
