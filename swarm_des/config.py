@@ -303,25 +303,58 @@ def save_toml(
     atomic_write_text(Path(path), tomli_w.dumps(doc))
 
 
-def load_toml(path: str | os.PathLike[str]) -> tuple[SwarmConfig | None, dict[str, Any]]:
+def load_toml(
+    path: str | os.PathLike[str], *, tables: tuple[str, ...] | None = None
+) -> tuple[SwarmConfig | None, dict[str, Any]]:
     """Read a TOML file; return its ``[swarm]`` config (or None) and all its tables as read.
+
+    Parameters
+    ----------
+    path : path
+    tables : tuple of str, optional
+        The top-level tables allowed; any other table or top-level key is refused.
 
     Raises
     ------
     ConfigError
-        If the file is not valid TOML or a value breaks a rule; the path is named.
+        If the file cannot be read as UTF-8 TOML, has an unknown table or key, or a value
+        breaks a rule; the path is named.
     """
     p = Path(path)
     try:
         doc = tomllib.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"{p}: config file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{p}: is a folder, not a config file") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    if tables is not None:
+        for key, value in doc.items():
+            if not isinstance(value, dict):
+                raise ConfigError(
+                    f"{p}: unknown top-level key {key!r}; expected tables {', '.join(tables)}"
+                )
+            if key not in tables:
+                raise ConfigError(
+                    f"{p}: unknown table [{key}]; expected one of {', '.join(tables)}"
+                )
     swarm = doc.get("swarm")
     if swarm is None:
         return None, doc
     try:
+        for name, kind in (("radio", RadioConfig), ("faults", FaultConfig)):
+            sub = swarm.get(name, {})
+            if not isinstance(sub, dict):
+                raise ConfigError(f"[swarm] {name}: must be a table; got {sub!r}")
+            _reject_unknown(kind, sub, str(p), name)
+        if "robots" not in swarm:  # a scenario may set it (a network's size): keys only
+            _reject_unknown(SwarmConfig, swarm, str(p), "swarm")
+            return None, doc
         return SwarmConfig.from_dict(swarm, source=str(p)), doc
     except ConfigError as exc:
         msg = str(exc)
