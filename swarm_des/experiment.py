@@ -189,7 +189,10 @@ def plan(
         {k: list(v) for k, v in (zipped or {}).items()},
         points,
     )
-    seed_list = list(range(first_seed, first_seed + seeds)) if isinstance(seeds, int) else list(seeds)
+    if isinstance(seeds, int):
+        seed_list = list(range(first_seed, first_seed + seeds))
+    else:
+        seed_list = list(seeds)
     if not seed_list:
         raise ConfigError("--seeds: must give at least one seed")
     for s in seed_list:
@@ -378,9 +381,7 @@ def dask_client(*, scheduler: str | None = None, local_workers: int | None = Non
     try:
         from distributed import Client, LocalCluster
     except ImportError:
-        raise ConfigError(
-            "dask: needs the 'dask' extra: pip install 'swarm-des[dask]'"
-        ) from None
+        raise ConfigError("dask: needs the 'dask' extra: pip install 'swarm-des[dask]'") from None
     if scheduler is not None:
         try:
             return Client(scheduler, timeout=10)

@@ -93,9 +93,7 @@ class RunFolder:
             if not self.path.is_dir():
                 raise OutputError(f"--out: {self.path} exists and is not a folder")
             if any(self.path.iterdir()) and not force:
-                raise OutputError(
-                    f"--out: {self.path} is not empty (use --force to replace it)"
-                )
+                raise OutputError(f"--out: {self.path} is not empty (use --force to replace it)")
         self.tmp = self.path.parent / f".{self.path.name}.partial-{os.getpid()}"
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)

@@ -300,9 +300,7 @@ def prepare(argv: Sequence[str], reg: Registry | None = None) -> Prepared:
         raise ConfigError(f"--seed: must be >= 0; got {args.seed}")
     until = getattr(args, "until", None)
     if until is not None and not (math.isfinite(until) and until > 0):
-        raise ConfigError(
-            f"--until: must be a finite time > 0 (every run ends); got {until!r}"
-        )
+        raise ConfigError(f"--until: must be a finite time > 0 (every run ends); got {until!r}")
     return Prepared(name, reg.scenarios[name], args, tables, own)
 
 
@@ -395,9 +393,7 @@ def execute(
     params = run.extra_config.get("protocol") if run.extra_config else None
     if params:
         resolved["protocol_params"] = tidy(params)
-    head = header(
-        scenario=p.name, seed=p.args.seed, config=resolved, inputs=inputs, digest=digest
-    )
+    head = header(scenario=p.name, seed=p.args.seed, config=resolved, inputs=inputs, digest=digest)
     summary = tidy({**run.summary, "digest": digest})
     outcome = RunOutcome(p.name, p.args.seed, summary, head, doc, run, copies)
     if folder is not None:
