@@ -75,7 +75,7 @@ def run_key(scenario: str, settings: Mapping[str, Any], seed: int) -> str:
     """The hash that names a run: any change of a parameter changes it."""
     doc = {
         "scenario": scenario,
-        "settings": tidy(dict(settings)),
+        "settings": tidy(dict(settings), None),
         "seed": seed,
         "version": swarm_des.__version__,
     }
@@ -226,8 +226,8 @@ def run_one(run: SweepRun) -> dict[str, Any]:
     record: dict[str, Any] = {
         "key": run.key,
         "scenario": run.scenario,
-        "factors": tidy(run.factors),
-        "settings": tidy(run.settings),
+        "factors": tidy(run.factors, None),
+        "settings": tidy(run.settings, None),
         "seed": run.seed,
         "version": swarm_des.__version__,
     }
@@ -244,7 +244,7 @@ def run_one(run: SweepRun) -> dict[str, Any]:
             digest=None,
             wall_s=tidy(time.perf_counter() - start),
         )
-    return tidy(record)
+    return record
 
 
 def run_batch(runs: Sequence[SweepRun]) -> list[dict[str, Any]]:

@@ -2,9 +2,10 @@
 
 Rounding
 --------
-Every float written to ``summary.json``, ``config.toml``, printed summaries and sweep tables
-is rounded to :data:`FLOAT_DIGITS` decimal places (microseconds for times) by
-:func:`tidy`. The trace is not rounded: it is the exact record the digest is taken of.
+Every float of a result (the summary in ``summary.json``, printed summaries, sweep tables,
+reports) is rounded to :data:`FLOAT_DIGITS` decimal places (microseconds for times) by
+:func:`tidy`. Inputs are not rounded: ``config.toml`` and the header's config keep the exact
+values a re-run needs, and the trace is the exact record the digest is taken of.
 
 Run folders
 -----------
@@ -35,8 +36,10 @@ class OutputError(SwarmDESError):
     """An output destination that cannot be used."""
 
 
-def tidy(value: Any) -> Any:
-    """Return ``value`` with plain Python types and floats rounded to :data:`FLOAT_DIGITS`.
+def tidy(value: Any, digits: int | None = FLOAT_DIGITS) -> Any:
+    """Return ``value`` with plain Python types and floats rounded to ``digits`` places.
+
+    ``digits=None`` keeps floats exact (configs: a re-run needs the very values).
 
     Numpy scalars and arrays become Python numbers and lists; tuples become lists;
     non-finite floats become None (JSON has no NaN).
@@ -49,18 +52,18 @@ def tidy(value: Any) -> Any:
     if isinstance(value, bool) or value is None or isinstance(value, str):
         return value
     if isinstance(value, Mapping):
-        return {str(k): tidy(v) for k, v in value.items()}
+        return {str(k): tidy(v, digits) for k, v in value.items()}
     if isinstance(value, list | tuple | set | frozenset):
         items = sorted(value) if isinstance(value, set | frozenset) else value
-        return [tidy(v) for v in items]
+        return [tidy(v, digits) for v in items]
     if hasattr(value, "tolist") and not isinstance(value, int | float):
-        return tidy(value.tolist())  # numpy scalar or array
+        return tidy(value.tolist(), digits)  # numpy scalar or array
     if isinstance(value, int):
         return int(value)
     if isinstance(value, float):
         if not math.isfinite(value):
             return None
-        r = round(value, FLOAT_DIGITS)
+        r = value if digits is None else round(value, digits)
         return 0.0 if r == 0 else r  # no "-0.0"
     if isinstance(value, os.PathLike):
         return os.fspath(value)

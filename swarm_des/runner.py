@@ -365,7 +365,7 @@ def _protocol_table(p: Prepared) -> tuple[dict[str, Any], dict[str, Path], dict[
                     part = local
                 parts.append(part)
             value = ",".join(parts)
-        table[action.dest] = tidy(value)
+        table[action.dest] = tidy(value, None)
     return table, copies, inputs
 
 
@@ -386,13 +386,13 @@ def execute(
         if isinstance(value, str) and value not in inputs and key in ("network", "shape"):
             inputs.setdefault(key, {"shipped": value})
     swarm = run.config.to_dict() if run.config is not None else {}
-    doc = {"run": {"scenario": p.name, "seed": p.args.seed}, "swarm": tidy(swarm)}
+    doc = {"run": {"scenario": p.name, "seed": p.args.seed}, "swarm": tidy(swarm, None)}
     if protocol:
         doc["protocol"] = protocol
     resolved: dict[str, Any] = {"swarm": doc["swarm"], "protocol": protocol}
     params = run.extra_config.get("protocol") if run.extra_config else None
     if params:
-        resolved["protocol_params"] = tidy(params)
+        resolved["protocol_params"] = tidy(params, None)
     head = header(scenario=p.name, seed=p.args.seed, config=resolved, inputs=inputs, digest=digest)
     summary = tidy({**run.summary, "digest": digest})
     outcome = RunOutcome(p.name, p.args.seed, summary, head, doc, run, copies)
