@@ -22,7 +22,7 @@ class ReportCommand(Command):
     """n, success rate, median, IQR, mean and 95 % bootstrap interval per group."""
 
     name = "report"
-    help = "summarise a sweep: per group, n, success, median, IQR, mean with 95 % CI"
+    help = "summarise a sweep: per group, n, success, median, IQR, mean with 95 percent CI"
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument("results", type=Path, help="results.parquet / .csv or sweep folder")
