@@ -97,18 +97,19 @@ def _say(line: str) -> None:
 
 
 def _main(argv: list[str]) -> int:
+    from swarm_des.commands import add_kernel_commands
     from swarm_des.errors import SwarmDESError
-    from swarm_des.runner import UsageError, registry
+    from swarm_des.runner import UsageError, build_registry
 
     try:
-        reg = registry()
+        reg = build_registry(add_kernel_commands)
         if argv[:1] == ["sweep"]:  # other flags are the runs' fixed settings
             args, unknown = reg.parser.parse_known_args(argv)
             args.unknown_words = unknown
         else:
             args = reg.parser.parse_args(argv)
         if args.command == "run":
-            return _run(argv)
+            return _run(argv, reg)
         if hasattr(args, "kernel_command"):
             return args.kernel_command(args)
         return reg.commands[args.command].run(args)
@@ -120,11 +121,11 @@ def _main(argv: list[str]) -> int:
         return 2
 
 
-def _run(argv: list[str]) -> int:
+def _run(argv: list[str], reg: Any) -> int:
     from swarm_des.outputs import RunFolder
     from swarm_des.runner import execute, prepare
 
-    p = prepare(argv)
+    p = prepare(argv, reg)
     args = p.args
     folder = RunFolder(args.out, force=args.force) if args.out is not None else None
     try:

@@ -144,10 +144,8 @@ def build_registry(extra: Callable[[Any], None] | None = None) -> Registry:
 
 @functools.cache
 def registry() -> Registry:
-    """The registry of this process (built once: sweeps call :func:`prepare` per run)."""
-    from swarm_des.commands import add_kernel_commands
-
-    return build_registry(add_kernel_commands)
+    """The scenarios of this process (built once: sweeps call :func:`prepare` per run)."""
+    return build_registry()
 
 
 # ---- settings -------------------------------------------------------------------------------
