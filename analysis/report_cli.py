@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from analysis.report import factor_columns, load_results, summarise, unit_of
 from swarm_des.errors import ConfigError
 from swarm_des.scenario import Command
 from swarm_des.trace import atomic_write_text
@@ -39,6 +38,9 @@ class ReportCommand(Command):
         parser.add_argument("--x", help="the factor on the plot's x axis (default: the first)")
 
     def run(self, args: argparse.Namespace) -> int:
+        # imported here: pandas and scipy cost seconds that `swarm-des run` need not pay
+        from analysis.report import factor_columns, load_results, summarise, unit_of
+
         frame = load_results(args.results)
         metrics = args.metric or ["sim_time"]
         by = [c.strip() for c in args.by.split(",") if c.strip()] if args.by else None

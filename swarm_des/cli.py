@@ -102,7 +102,11 @@ def _main(argv: list[str]) -> int:
     from swarm_des.runner import UsageError, build_registry
 
     try:
-        reg = build_registry(add_kernel_commands)
+        # `run NAME` loads only that scenario's module: a run starts seconds sooner
+        only = argv[1] if argv[:1] == ["run"] and len(argv) > 1 else None
+        if only is not None and (only.startswith("-") or only not in _scenario_names()):
+            only = None
+        reg = build_registry(add_kernel_commands, only=only, commands=only is None)
         if argv[:1] == ["sweep"]:  # other flags are the runs' fixed settings
             args, unknown = reg.parser.parse_known_args(argv)
             args.unknown_words = unknown
@@ -119,6 +123,12 @@ def _main(argv: list[str]) -> int:
     except SwarmDESError as exc:
         _say(f"swarm-des: error: {exc}")
         return 2
+
+
+def _scenario_names() -> set[str]:
+    from importlib.metadata import entry_points
+
+    return {ep.name for ep in entry_points(group="swarm_des.scenarios")}
 
 
 def _run(argv: list[str], reg: Any) -> int:

@@ -235,7 +235,7 @@ def run_one(run: SweepRun) -> dict[str, Any]:
         argv = settings_argv(run.scenario, {**run.settings, "seed": run.seed, "quiet": True})
         outcome = execute(prepare(argv))
         record.update(status="ok", error=None, summary=outcome.summary, digest=outcome.digest)
-        record["wall_s"] = outcome.summary.get("wall_s")
+        record["wall_s"] = tidy(time.perf_counter() - start)  # the whole run, set-up included
     except Exception as exc:  # a failing run is a row, the sweep goes on
         record.update(
             status="error",
@@ -260,9 +260,6 @@ def _die_with_parent() -> None:
     except (OSError, AttributeError):
         pass  # not Linux: the pool's own shutdown still ends workers on a normal exit
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the client's to handle
-    from swarm_des.runner import registry
-
-    registry()  # build the parser once per worker, not once per run
 
 
 class Progress:
@@ -314,9 +311,19 @@ class Progress:
 
 
 def _store(out: Path | None, record: Mapping[str, Any]) -> None:
-    if out is not None:
-        text = json.dumps(record, sort_keys=True, allow_nan=False) + "\n"
-        atomic_write_text(out / "runs" / f"{record['key']}.json", text)
+    """Write a run's record: a temporary file renamed into place, so a kill mid-write leaves
+    no half record. No fsync: it guards against power loss, not against a killed sweep,
+    and it cost more than the runs themselves on short runs."""
+    if out is None:
+        return
+    path = out / "runs" / f"{record['key']}.json"
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(json.dumps(record, sort_keys=True, allow_nan=False) + "\n", "utf-8")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 def _load_done(out: Path, runs: Sequence[SweepRun]) -> dict[str, dict[str, Any]]:
@@ -336,6 +343,10 @@ def _load_done(out: Path, runs: Sequence[SweepRun]) -> dict[str, dict[str, Any]]
 def _run_process_pool(
     batches: list[list[SweepRun]], workers: int, emit: Callable[[dict[str, Any]], None]
 ) -> None:
+    from swarm_des.runner import registry
+
+    for name in sorted({r.scenario for b in batches for r in b}):
+        registry(name)  # built before the workers fork: each inherits it, none rebuilds it
     pool = ProcessPoolExecutor(workers, initializer=_die_with_parent)
     pending: set[Future[list[dict[str, Any]]]] = set()
     queue = iter(batches)

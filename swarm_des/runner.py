@@ -99,10 +99,22 @@ class Registry:
     sub: Any = None
 
 
-def build_registry(extra: Callable[[Any], None] | None = None) -> Registry:
-    """Build the parser with every registered scenario and command.
+def build_registry(
+    extra: Callable[[Any], None] | None = None,
+    *,
+    only: str | None = None,
+    commands: bool = True,
+) -> Registry:
+    """Build the parser with the registered scenarios and commands.
 
-    ``extra(subparsers)`` adds the kernel's own commands (replay, sweep, report).
+    Parameters
+    ----------
+    extra : callable, optional
+        ``extra(subparsers)`` adds the kernel's own commands (replay, sweep).
+    only : str, optional
+        Load only this scenario's module (a run needs no other; imports cost seconds).
+    commands : bool
+        Load the registered commands too.
     """
     parser = _Parser(
         prog="swarm-des", description="Simulate self-organising robot swarms.", allow_abbrev=False
@@ -115,6 +127,8 @@ def build_registry(extra: Callable[[Any], None] | None = None) -> Registry:
     own: dict[str, list[argparse.Action]] = {}
     common: dict[str, list[argparse.Action]] = {}
     for name, ep in _registered("swarm_des.scenarios").items():
+        if only is not None and name != only:
+            continue
         try:
             scenario = ep.load()()
         except Exception as exc:  # one broken plug-in must not take the others down
@@ -129,7 +143,7 @@ def build_registry(extra: Callable[[Any], None] | None = None) -> Registry:
         own[name] = [a for a in sp._actions if a not in before]
         scenarios[name] = scenario
     commands: dict[str, Command] = {}
-    for name, ep in _registered("swarm_des.commands").items():
+    for name, ep in _registered("swarm_des.commands").items() if commands else ():
         try:
             command: Command = ep.load()()
         except Exception as exc:
@@ -143,9 +157,14 @@ def build_registry(extra: Callable[[Any], None] | None = None) -> Registry:
 
 
 @functools.cache
-def registry() -> Registry:
-    """The scenarios of this process (built once: sweeps call :func:`prepare` per run)."""
-    return build_registry()
+def registry(scenario: str | None = None) -> Registry:
+    """The parser of ``run SCENARIO`` (or of every scenario), built once per process.
+
+    Sweeps call :func:`prepare` once per run; only the scenario's own module is loaded.
+    """
+    if scenario is not None and scenario not in _registered("swarm_des.scenarios"):
+        scenario = None  # let the full parser say "invalid choice"
+    return build_registry(only=scenario, commands=False)
 
 
 # ---- settings -------------------------------------------------------------------------------
@@ -254,8 +273,10 @@ class Prepared:
 
 def prepare(argv: Sequence[str], reg: Registry | None = None) -> Prepared:
     """Parse ``run SCENARIO ...`` words and apply ``--config``: flags win over the file."""
-    reg = reg or registry()
-    args = reg.parser.parse_args(list(argv))
+    argv = list(argv)
+    if reg is None:
+        reg = registry(argv[1] if len(argv) > 1 and argv[0] == "run" else None)
+    args = reg.parser.parse_args(argv)
     if args.command != "run":
         raise UsageError(f"expected 'run SCENARIO ...'; got {' '.join(argv[:2])!r}")
     name = args.scenario

@@ -91,10 +91,11 @@ def sweep_command(args: argparse.Namespace) -> int:
         raise ConfigError("sweep: name a scenario or give --study FILE")
     if study and study["scenario"] != scenario:
         raise ConfigError(f"--study: its scenario is {study['scenario']!r}, not {scenario!r}")
-    from swarm_des.runner import registry
+    from importlib.metadata import entry_points
 
-    if scenario not in registry().scenarios:
-        known = ", ".join(sorted(registry().scenarios))
+    names = {ep.name for ep in entry_points(group="swarm_des.scenarios")}
+    if scenario not in names:
+        known = ", ".join(sorted(names))
         raise ConfigError(f"sweep: unknown scenario {scenario!r}; known: {known}")
     grid = {**study.get("grid", {}), **parse_grid(args.grid)}
     seeds = args.seeds if args.seeds is not None else study.get("seeds", 1)
