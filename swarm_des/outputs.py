@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import signal
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -97,6 +98,11 @@ class RunFolder:
                 raise OutputError(f"--out: {self.path} exists and is not a folder")
             if any(self.path.iterdir()) and not force:
                 raise OutputError(f"--out: {self.path} is not empty (use --force to replace it)")
+        for above in self.path.absolute().parents:
+            if above.exists():
+                if not above.is_dir():
+                    raise OutputError(f"--out: {above} is a file, so {self.path} cannot be made")
+                break
         self.tmp = self.path.parent / f".{self.path.name}.partial-{os.getpid()}"
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -107,7 +113,19 @@ class RunFolder:
             raise OutputError(f"--out: cannot create {self.path}: {exc.strerror or exc}") from None
 
     def commit(self) -> Path:
-        """Move the finished folder into place (replacing the old one) and return its path."""
+        """Move the finished folder into place (replacing the old one) and return its path.
+
+        Ctrl-C and SIGTERM wait until the renames are done, so they never leave the
+        destination missing between the two.
+        """
+        signals = {signal.SIGINT, signal.SIGTERM}
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+        try:
+            return self._commit()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+
+    def _commit(self) -> Path:
         old = None
         try:
             if self.path.exists():

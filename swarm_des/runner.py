@@ -62,13 +62,21 @@ def _registered(group: str) -> dict[str, Any]:
     return {ep.name: ep for ep in sorted(entry_points(group=group), key=lambda e: e.name)}
 
 
+def _folder(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must name a folder; got an empty path")
+    return Path(text)
+
+
 def common_flags(p: argparse.ArgumentParser) -> None:
     """The flags every scenario has."""
     g = p.add_argument_group("common")
     g.add_argument("--seed", type=int, default=None, help="root seed (default 0)")
     g.add_argument("--robots", type=int, help="number of robots")
     g.add_argument("--config", type=Path, help="TOML file; flags override it")
-    g.add_argument("--out", type=Path, help="write summary, config and trace to this folder")
+    g.add_argument(
+        "--out", type=_folder, help="write summary, config and trace to this folder (atomic)"
+    )
     g.add_argument("--force", action="store_true", help="replace a non-empty --out folder")
     g.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     g.add_argument("--quiet", action="store_true", help="no progress on stderr")

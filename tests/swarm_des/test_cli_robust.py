@@ -1,0 +1,169 @@
+"""Bad destinations, bad config files, closed pipes, full disks and signals: one line, never
+a traceback, and a run folder that holds one complete run or does not exist."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarm_des.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+CLI = [sys.executable, "-m", "swarm_des.cli"]
+
+
+def one_line(capsys, code, expected_code=2):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == expected_code
+    assert len(err) == 1 and err[0].startswith("swarm-des: error:"), err
+    return err[0]
+
+
+@pytest.mark.parametrize(
+    ("out", "message"),
+    [
+        ("/proc/swarm-des-x", "--out: cannot create /proc/swarm-des-x"),
+        ("FILE", "exists and is not a folder"),
+        ("FILE/under", "is a file, so"),
+        ("", "--out: must name a folder; got an empty path"),
+        ("FULL", "is not empty (use --force to replace it)"),
+    ],
+)
+def test_destination_is_checked_before_the_run(tmp_path, capsys, monkeypatch, out, message):
+    (tmp_path / "FILE").write_text("x")
+    (tmp_path / "FULL").mkdir()
+    (tmp_path / "FULL" / "old.txt").write_text("x")
+    started = []
+    import swarm_des.runner as runner
+
+    monkeypatch.setattr(runner.ScenarioEnv, "__init__", lambda *a: started.append(1) or None)
+    target = out.replace("FILE", str(tmp_path / "FILE")).replace("FULL", str(tmp_path / "FULL"))
+    line = one_line(capsys, main(["run", "gossip", "--robots", "5", "--out", target]))
+    assert message in line and not started  # refused before any simulation
+    assert (tmp_path / "FULL" / "old.txt").exists()
+    assert not [p for p in tmp_path.iterdir() if ".partial" in p.name]
+
+
+def test_force_replaces_the_folder_whole(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["run", "consensus", "--out", str(out), "--quiet"]) == 0
+    assert (out / "metrics.csv").exists()
+    assert main(["run", "gossip", "--robots", "5", "--out", str(out), "--force", "--quiet"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["config.toml", "summary.json", "trace.jsonl"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]  # no stale sibling
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("DIR", "is a folder, not a config file"),
+        ("\ufeff[swarm]\nrobots = 3\n".encode("utf-16"), "not UTF-8 text"),
+        (b"[swarm\n", "not valid TOML"),
+    ],
+)
+def test_unreadable_config_files(tmp_path, capsys, content, message):
+    path = tmp_path / "c.toml"
+    if content == "DIR":
+        path.mkdir()
+    else:
+        path.write_bytes(content)
+    assert message in one_line(capsys, main(["run", "gossip", "--config", str(path)]))
+
+
+def test_until_inf_is_refused(capsys):
+    for name in ("gossip", "consensus", "full"):
+        line = one_line(capsys, main(["run", name, "--until", "inf"]))
+        assert "--until: must be a finite time > 0" in line
+
+
+def test_closed_pipe_and_full_disk_are_one_line():
+    for shell in (
+        f"{' '.join(CLI)} run gossip --robots 8 | true",
+        f"{' '.join(CLI)} run gossip --robots 8 > /dev/full",
+    ):
+        proc = subprocess.run(
+            ["bash", "-c", shell + "; echo rc=${PIPESTATUS[0]}"],
+            capture_output=True, text=True, env=ENV, timeout=120,
+        )  # fmt: skip
+        assert proc.stdout.strip().endswith("rc=2"), (shell, proc.stdout, proc.stderr)
+        assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr
+        assert proc.stderr.strip().splitlines()[-1].startswith("swarm-des: error: cannot write")
+
+
+def _folder_is_whole_or_absent(out: Path, old_digest: str | None) -> str:
+    siblings = [p.name for p in out.parent.iterdir() if p.name != out.name]
+    assert not siblings, f"left behind: {siblings}"
+    if not out.exists():
+        assert old_digest is None, "the previous complete run was lost"
+        return "absent"
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["config.toml", "summary.json", "trace.jsonl"], names
+    digest = json.loads((out / "summary.json").read_text())["header"]["digest"]
+    lines = (out / "trace.jsonl").read_text().splitlines()
+    assert all(json.loads(line) for line in lines)
+    return "old" if digest == old_digest else "new"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_folder_integrity_under_signals_at_random_moments(tmp_path, sig):
+    rng = np.random.default_rng(int(sig))
+    base = _python_start_up()
+    argv = [*CLI, "run", "gossip", "--robots", "150", "--seed", "2", "--quiet"]
+    seen = set()
+    for i in range(8):
+        out = tmp_path / f"case{i}" / "run"
+        out.parent.mkdir()
+        old = None
+        if i % 2:  # half of the cases replace an existing run with --force
+            subprocess.run([*argv, "--robots", "10", "--out", str(out)], env=ENV, check=True)
+            old = json.loads((out / "summary.json").read_text())["header"]["digest"]
+        proc = subprocess.Popen(
+            [*argv, "--out", str(out), "--force"], env=ENV,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        time.sleep(base + float(rng.uniform(0.0, 3.0)))  # after Python's start-up
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=120)
+        assert "Traceback" not in err, err
+        assert proc.returncode in (0, 130, 143, -int(sig)), (proc.returncode, err)
+        if proc.returncode == 130:
+            assert err.strip().splitlines()[-1] == "swarm-des: interrupted"
+        seen.add(_folder_is_whole_or_absent(out, old))
+    assert seen - {"new"}, "no signal arrived before the end of a run; the test tested nothing"
+
+
+def _python_start_up() -> float:
+    """Wall time of a bare ``python -c pass`` here: before it, no swarm-des code runs yet."""
+    times = []
+    for _ in range(3):
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "pass"], env=ENV, check=True)
+        times.append(time.perf_counter() - start)
+    return max(times)
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_the_first_second_of_any_command():
+    base = _python_start_up()
+    for delay in (base + d for d in (0.05, 0.2, 0.4, 0.7, 1.0)):
+        for command in (["run", "consensus"], ["sweep", "gossip", "--out", "/tmp/x-never"]):
+            proc = subprocess.Popen(
+                [*CLI, *command], env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                text=True,
+            )  # fmt: skip
+            time.sleep(delay)
+            proc.send_signal(signal.SIGINT)
+            _, err = proc.communicate(timeout=120)
+            assert "Traceback" not in err, (delay, command, err)
+            # -2 (ended by SIGINT at interpreter exit) is status 130 to a shell too
+            assert proc.returncode in (0, 130, -2), (delay, command, proc.returncode, err)
+            if proc.returncode != 0:
+                assert err.strip().splitlines()[-1] == "swarm-des: interrupted"
