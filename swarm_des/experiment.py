@@ -319,7 +319,7 @@ def _store(out: Path | None, record: Mapping[str, Any]) -> None:
     path = out / "runs" / f"{record['key']}.json"
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        tmp.write_text(json.dumps(record, sort_keys=True, allow_nan=False) + "\n", "utf-8")
+        tmp.write_text(json.dumps(record, allow_nan=False) + "\n", "utf-8")  # order kept: columns
         os.replace(tmp, path)
     finally:
         if tmp.exists():

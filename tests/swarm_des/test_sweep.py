@@ -77,6 +77,7 @@ def test_sweep_table_resume_and_changed_factor(tmp_path, capsys):
     assert list(frame.columns[:4]) == ["key", "scenario", "loss", "seed"]
     for col in ("status", "error", "version", "digest", "wall_s", "events", "converged"):
         assert col in frame
+    columns = list(frame.columns)
     csv = pd.read_csv(out / "results.csv")
     assert list(csv.columns) == list(frame.columns) and len(csv) == 6
     before = records(out)
@@ -89,6 +90,7 @@ def test_sweep_table_resume_and_changed_factor(tmp_path, capsys):
     assert all(after[k] == before[k] for k in before)
     frame = pd.read_parquet(out / "results.parquet")
     assert sorted(frame["loss"].unique()) == [0.0, 0.3] and len(frame) == 6
+    assert list(frame.columns) == columns  # rows read back from disk keep the column order
 
 
 def test_same_rows_as_single_runs(tmp_path, capsys):
