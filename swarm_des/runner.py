@@ -150,7 +150,7 @@ def build_registry(
         common[name] = [a for a in before if a.dest != "help"]
         own[name] = [a for a in sp._actions if a not in before]
         scenarios[name] = scenario
-    commands: dict[str, Command] = {}
+    found: dict[str, Command] = {}
     for name, ep in _registered("swarm_des.commands").items() if commands else ():
         try:
             command: Command = ep.load()()
@@ -158,10 +158,10 @@ def build_registry(
             command = _Unavailable(name, exc)  # type: ignore[assignment]
         cp = sub.add_parser(name, help=command.help, description=command.help)
         command.add_arguments(cp)
-        commands[name] = command
+        found[name] = command
     if extra is not None:
         extra(sub)
-    return Registry(parser, run_sub, scenarios, own, common, commands, sub)
+    return Registry(parser, run_sub, scenarios, own, common, found, sub)
 
 
 @functools.cache

@@ -59,3 +59,13 @@ def test_command_table_csv_and_plot(tmp_path, capsys):
     assert len(pd.read_csv(tmp_path / "r.csv")) == 4
     with Image.open(tmp_path / "p.png") as im:
         assert im.size[0] > 300
+
+
+def test_report_through_the_command_line(tmp_path, capsys):
+    from swarm_des.cli import main
+
+    table().to_csv(tmp_path / "results.csv", index=False)
+    assert main(["report", str(tmp_path / "results.csv"), "--metric", "periods"]) == 0
+    assert "success_rate" in capsys.readouterr().out
+    assert main(["report", str(tmp_path / "none.csv")]) == 2
+    assert "no such results table" in capsys.readouterr().err
