@@ -14,6 +14,8 @@ loaded on first use, so ``import swarm_des`` stays cheap).
 ``generate_network``      a random triangle-grid network
 ``FakeContext``           a robot context with no simulator, for unit tests of protocols
 ``SwarmDESError``         base of every error the package raises (``ConfigError`` ...)
+``run``                   one run of a scenario, as ``swarm-des run``: ``run("gossip", robots=20)``
+``sweep``                 a scenario over factors x seeds into a DataFrame, as ``swarm-des sweep``
 ========================  =================================================================
 
 Examples
@@ -46,6 +48,8 @@ _EXPORTS = {
     "SwarmDESError": "swarm_des.errors",
     "ConfigError": "swarm_des.errors",
     "ProtocolError": "swarm_des.errors",
+    "run": "swarm_des.facade",
+    "sweep": "swarm_des.facade",
 }
 
 __all__ = ["__version__", *_EXPORTS]
