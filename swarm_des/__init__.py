@@ -12,6 +12,7 @@ loaded on first use, so ``import swarm_des`` stays cheap).
 ``load_network``          a shipped network by name (``"100-1"``) or a network file
 ``place_network``         robots placed on a network (a ``Placement``)
 ``generate_network``      a random triangle-grid network
+``load_run``              a run folder (``--out``) as DataFrames, with ``graph_at(t)``
 ``FakeContext``           a robot context with no simulator, for unit tests of protocols
 ``SwarmDESError``         base of every error the package raises (``ConfigError`` ...)
 ``run``                   one run of a scenario, as ``swarm-des run``: ``run("gossip", robots=20)``
@@ -50,6 +51,7 @@ _EXPORTS = {
     "ProtocolError": "swarm_des.errors",
     "run": "swarm_des.facade",
     "sweep": "swarm_des.facade",
+    "load_run": "swarm_des.rundata",
 }
 
 __all__ = ["__version__", *_EXPORTS]

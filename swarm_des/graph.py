@@ -11,6 +11,7 @@ Both are for observers and analysis. Robots never see them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import networkx as nx
@@ -29,9 +30,15 @@ class CommGraph:
     ----------
     world : World
     comm_range : float
+    clock : callable, optional
+        Simulated time now; with it, every appearance and disappearance of a link edge is
+        kept in :attr:`link_log` as ``(t, u, v, +1 | -1)`` with ``u < v``, so the link
+        graph at any past time can be rebuilt from the run's records.
     """
 
-    def __init__(self, world: World, comm_range: float) -> None:
+    def __init__(
+        self, world: World, comm_range: float, clock: Callable[[], float] | None = None
+    ) -> None:
         self._world = world
         self._range = comm_range
         self._range_graph = nx.Graph()
@@ -39,6 +46,8 @@ class CommGraph:
         self._links = nx.Graph()
         self._links.add_nodes_from(range(world.n))
         self._fresh = False
+        self._clock = clock
+        self.link_log: list[tuple[float, int, int, int]] = []
         self.updates = 0
         self.recomputed = 0
 
@@ -79,6 +88,7 @@ class CommGraph:
         data = self._links.get_edge_data(a, b)
         if data is None:
             self._links.add_edge(a, b, by=frozenset((a,)))
+            self._log_link(a, b, 1)
         else:
             data["by"] = data["by"] | {a}
 
@@ -92,6 +102,13 @@ class CommGraph:
             data["by"] = by
         else:
             self._links.remove_edge(a, b)
+            self._log_link(a, b, -1)
+
+    def _log_link(self, a: int, b: int, change: int) -> None:
+        # Only edge changes are logged, not every redundant declaration: a link declared by
+        # both ends is one edge, and the log stays as small as the graph's history.
+        if self._clock is not None:
+            self.link_log.append((self._clock(), min(a, b), max(a, b), change))
 
     def link_graph(self, t: float) -> nx.Graph:
         """A snapshot copy of the declared link graph, node attribute ``pos`` at ``t``."""

@@ -28,7 +28,9 @@ from swarm_des.config import load_toml
 from swarm_des.errors import ConfigError, SwarmDESError
 from swarm_des.outputs import RunFolder, tidy
 from swarm_des.provenance import file_sha256, header
+from swarm_des.run_outputs import write_outputs
 from swarm_des.scenario import Command, Scenario, ScenarioEnv, ScenarioRun
+from swarm_des.simulation import logging_messages
 from swarm_des.trace import JsonlWriter, atomic_write_text, trace_lines
 
 __all__ = ["Registry", "RunOutcome", "UsageError", "execute", "prepare", "registry"]
@@ -80,6 +82,8 @@ def common_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--force", action="store_true", help="replace a non-empty --out folder")
     g.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     g.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    g.add_argument("--messages", action="store_true", help="with --out: messages.parquet")
+    g.add_argument("--no-animation", action="store_true", help="with --out: no animation")
     g.add_argument("--period", type=float, help="control period in seconds")
     r = p.add_argument_group("radio and faults")
     r.add_argument("--latency", help="const:x | uniform:a,b | exp:mean | lognormal:mu,sigma")
@@ -405,7 +409,8 @@ def execute(
     """Run a prepared command; write its folder into ``folder`` (committed by the caller)."""
     env = ScenarioEnv(p.args, p.tables, progress)
     start = time.perf_counter()
-    run = p.scenario.run(p.args, env)
+    with logging_messages(bool(p.args.messages and p.args.out is not None)):
+        run = p.scenario.run(p.args, env)
     run.summary.setdefault("wall_s", time.perf_counter() - start)
     digest = run.result.digest() if run.result is not None else None
     protocol, copies, inputs = _protocol_table(p)
@@ -424,7 +429,7 @@ def execute(
     summary = tidy({**run.summary, "digest": digest})
     outcome = RunOutcome(p.name, p.args.seed, summary, head, doc, run, copies)
     if folder is not None:
-        write_folder(folder.tmp, outcome)
+        write_folder(folder.tmp, outcome, p.args)
     return outcome
 
 
@@ -433,8 +438,11 @@ def summary_document(outcome: RunOutcome) -> dict[str, Any]:
     return {"header": outcome.header, **outcome.summary}
 
 
-def write_folder(out: Path, outcome: RunOutcome) -> None:
-    """Write summary, config, trace, input copies and artefacts into ``out``."""
+def write_folder(out: Path, outcome: RunOutcome, args: argparse.Namespace | None = None) -> None:
+    """Write summary, config, trace, input copies and artefacts into ``out``.
+
+    ``args`` (the parsed flags) asks for the message log and animation or not.
+    """
     import json
 
     run = outcome.run
@@ -448,6 +456,7 @@ def write_folder(out: Path, outcome: RunOutcome) -> None:
                 writer.write_line(line)
     if run.write_artifacts is not None:
         run.write_artifacts(out)
+    write_outputs(out, run, args)  # run data tables, then the output plug-ins
     # the summary last: a folder with summary.json has everything else
     text = json.dumps(summary_document(outcome), indent=2, allow_nan=False) + "\n"
     atomic_write_text(out / "summary.json", text)

@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import gc
 import time as wallclock
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from contextvars import ContextVar
 from typing import Any
 
 import numpy as np
@@ -33,7 +35,32 @@ from swarm_des.robot import RobotContext
 from swarm_des.trace import JsonlWriter, Observer, RunResult, Snapshot, TraceEvent
 from swarm_des.world import World
 
-__all__ = ["Simulation"]
+__all__ = ["Simulation", "logging_messages"]
+
+# Whether simulations log every message copy when their caller does not say. A context
+# variable, not a module global, so a command can switch it on for the scenario it runs
+# (``swarm-des run ... --messages``) without every scenario passing a flag down, and
+# nothing leaks into other threads or later runs.
+_MESSAGE_LOG: ContextVar[bool] = ContextVar("swarm_des_message_log", default=False)
+
+
+@contextmanager
+def logging_messages(on: bool = True) -> Iterator[None]:
+    """Make simulations created inside the block keep a message log by default.
+
+    Examples
+    --------
+    >>> from swarm_des.config import SwarmConfig
+    >>> with logging_messages():
+    ...     sim = Simulation(SwarmConfig(robots=2), lambda i: object())
+    >>> sim.radio.log
+    []
+    """
+    token = _MESSAGE_LOG.set(on)
+    try:
+        yield
+    finally:
+        _MESSAGE_LOG.reset(token)
 
 
 class _Stop(Exception):
@@ -65,8 +92,9 @@ class Simulation:
         Keep the trace in memory for the :class:`RunResult` (turn off for long streamed runs).
     writer : JsonlWriter, optional
         Stream every event and snapshot to it as it happens.
-    message_log : bool
-        Keep a record of every message copy's fate (``sim.radio.log``), for tests.
+    message_log : bool, optional
+        Keep a record of every message copy's fate (``sim.radio.log``, and
+        ``RunResult.messages``). By default off, unless inside :func:`logging_messages`.
     """
 
     def __init__(
@@ -79,7 +107,7 @@ class Simulation:
         observers: Sequence[Observer] = (),
         keep_trace: bool = True,
         writer: JsonlWriter | None = None,
-        message_log: bool = False,
+        message_log: bool | None = None,
     ) -> None:
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
             raise ConfigError(f"Simulation.seed: must be an integer >= 0; got {seed!r}")
@@ -100,9 +128,9 @@ class Simulation:
             config,
             self.rngs.subsystem("radio"),
             receivers,
-            log=message_log,
+            log=_MESSAGE_LOG.get() if message_log is None else message_log,
         )
-        self.graph = CommGraph(self.world, config.comm_range)
+        self.graph = CommGraph(self.world, config.comm_range, clock=lambda: self.env.now)
         self.observers = tuple(observers)
         self.trace: list[TraceEvent] = []
         self.snapshots: list[Snapshot] = []
@@ -278,6 +306,8 @@ class Simulation:
             metrics=self.metrics(events),
             trace=tuple(self.trace),
             snapshots=tuple(self.snapshots),
+            links=tuple(self.graph.link_log),
+            messages=() if self.radio.log is None else tuple(self.radio.log),
         )
         for obs in self.observers:
             obs.on_end(self, result)

@@ -95,6 +95,13 @@ class RunResult:
     stop_reason : str
         ``"until"`` (time limit), ``"stop_when"`` (the predicate held) or ``"quiescent"``
         (no event left: every robot has stopped).
+    links : tuple of (t, u, v, change)
+        Every appearance (+1) and disappearance (-1) of a declared link edge, ``u < v``.
+    messages : tuple of DeliveryRecord
+        Every message copy's fate, when the run kept a message log; else empty.
+
+    Links and messages are records beside the trace, not in it: :meth:`digest` covers the
+    events and snapshots only, so adding them changed no existing run's digest.
     """
 
     config: SwarmConfig
@@ -107,6 +114,8 @@ class RunResult:
     metrics: dict[str, Any] = field(default_factory=dict)
     trace: tuple[TraceEvent, ...] = ()
     snapshots: tuple[Snapshot, ...] = ()
+    links: tuple[tuple[float, int, int, int], ...] = ()
+    messages: tuple[Any, ...] = ()
 
     def digest(self) -> str:
         """SHA-256 of the canonical trace (events and snapshots)."""

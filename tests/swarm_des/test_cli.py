@@ -55,7 +55,12 @@ def test_gossip_json_summary(capsys):
 def test_out_writes_summary_config_trace(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["run", "gossip", "--robots", "20", "--out", str(out)]) == 0
-    assert {p.name for p in out.iterdir()} == {"summary.json", "config.toml", "trace.jsonl"}
+    assert {p.name for p in out.iterdir()} == {
+        "summary.json",
+        "config.toml",
+        "trace.jsonl",
+        "graph.parquet",  # no snapshots: no others
+    }
     summary = json.loads((out / "summary.json").read_text())
     assert summary["robots"] == 20
     lines = (out / "trace.jsonl").read_text().splitlines()

@@ -56,7 +56,8 @@ def test_force_replaces_the_folder_whole(tmp_path, capsys):
     assert main(["run", "consensus", "--out", str(out), "--quiet"]) == 0
     assert (out / "metrics.csv").exists()
     assert main(["run", "gossip", "--robots", "5", "--out", str(out), "--force", "--quiet"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["config.toml", "summary.json", "trace.jsonl"]
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["config.toml", "graph.parquet", "summary.json", "trace.jsonl"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]  # no stale sibling
 
 
@@ -104,7 +105,7 @@ def _folder_is_whole_or_absent(out: Path, old_digest: str | None) -> str:
         assert old_digest is None, "the previous complete run was lost"
         return "absent"
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["config.toml", "summary.json", "trace.jsonl"], names
+    assert names == ["config.toml", "graph.parquet", "summary.json", "trace.jsonl"], names
     digest = json.loads((out / "summary.json").read_text())["header"]["digest"]
     lines = (out / "trace.jsonl").read_text().splitlines()
     assert all(json.loads(line) for line in lines)
