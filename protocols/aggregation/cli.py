@@ -59,15 +59,12 @@ class AggregateScenario(Scenario):
             progress=env.progress,
         )
         final = group_graph(run.sim)
-        snapshots = run.result.snapshots
         arena = config.arena
 
         def write_artifacts(out: Path) -> None:
-            from analysis.animation import animate_run
             from analysis.plots_swarm import plot_final_network, save_axes
 
-            if snapshots:
-                animate_run(snapshots, out / "aggregation.gif", arena=arena, title=args.formation)
+            # the animation is an output plug-in of --out (analysis.animation)
             ax = plot_final_network(
                 final, arena=arena, title=f"{args.formation}, N = {robots}, seed {env.seed}"
             )

@@ -27,21 +27,6 @@ def _shape_options(spec: str, robots: int, resample: bool) -> list[Shape]:
     return shapes
 
 
-def mission_colours(labels: set[str]) -> dict[str, str]:
-    """A colour for every state label of a mission (consensus and roles labels carry numbers)."""
-    from analysis.plots_shapes import LOOP_STATE_COLOURS
-
-    out = {}
-    for label in labels:
-        if label in LOOP_STATE_COLOURS:
-            out[label] = LOOP_STATE_COLOURS[label]
-        elif label.startswith(("d", "committed")):
-            out[label] = LOOP_STATE_COLOURS["consensus"]
-        elif label.startswith(("r", "final")):
-            out[label] = LOOP_STATE_COLOURS["roles"]
-    return out
-
-
 class FullScenario(Scenario):
     """The five stages of demo 1: aggregate, decide the shape, roles, ordered loop, reshape."""
 
@@ -152,20 +137,13 @@ class LoopFirstScenario(FullScenario):
 
 def _mission_artifacts(out: Any, shapes: list[Shape], arena: tuple[float, float]) -> Any:
     def write(folder: Path) -> None:
-        from analysis.animation import animate_run
         from analysis.plots_shapes import plot_shape_over_target, save_axes
 
+        # the animation and the replay are --out's output plug-ins (analysis.animation,
+        # analysis.replay), the same for every scenario
         snaps = out.result.snapshots
         if not snaps:
             return
-        labels = {st for snap in snaps for st in snap.states}
-        animate_run(
-            snaps,
-            folder / "mission.gif",
-            arena=arena,
-            colours=mission_colours(labels),
-            title=f"{out.mission} -> {out.shape}",
-        )
         if out.shape is not None and out.order:
             shape = shapes[out.decided]
             final = np.asarray(snaps[-1].positions)[out.by_role]

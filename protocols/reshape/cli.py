@@ -134,18 +134,10 @@ def _reshape_artifacts(
     out: ReshapeOutcome, shape: Shape, params: ReshapeParams, arena: tuple[float, float]
 ) -> Any:
     def write(folder: Path) -> None:
-        from analysis.animation import animate_run
-        from analysis.plots_shapes import LOOP_STATE_COLOURS, plot_shape_over_target, save_axes
+        from analysis.plots_shapes import plot_shape_over_target, save_axes
 
-        snaps = out.result.snapshots
+        snaps = out.result.snapshots  # the animation is an output plug-in of --out
         if snaps:
-            animate_run(
-                snaps,
-                folder / "reshape.gif",
-                arena=arena,
-                colours=LOOP_STATE_COLOURS,
-                title=f"reshape to {shape.name}",
-            )
             final = np.asarray(snaps[-1].positions)[out.order]
             ax = plot_shape_over_target(
                 final,

@@ -141,7 +141,7 @@ def test_cli_json_keys(capsys, tmp_path):
     ):
         assert key in summary
     assert {"mean_degree", "cycle_rank", "diameter"} <= set(summary["final_network"])
-    assert (tmp_path / "aggregation.gif").stat().st_size > 0
+    assert (tmp_path / "graph.parquet").stat().st_size > 0
     assert (tmp_path / "final_network.png").stat().st_size > 0
 
 

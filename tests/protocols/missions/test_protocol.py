@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from analysis.animation import animation_path
 from protocols.blocks.ring import RingToken
 from protocols.missions.protocol import (
     FULL,
@@ -207,7 +208,9 @@ def test_cli_full_json_and_out(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert summary["completed"] is True and summary["shape"] in ("circle", "my-square")
     assert set(summary["stage_times"]) == set(FULL)
     files = {p.name for p in (tmp_path / "o").iterdir()}
-    assert {"summary.json", "trace.jsonl", "mission.gif", "final_shape.png"} <= files
+    assert {"summary.json", "trace.jsonl", "final_shape.png", "graph.parquet"} <= files
+    # the output plug-ins (registered entry points) draw the animation and the replay
+    assert {animation_path(".", "animation").name, "replay.html"} <= files
 
 
 def test_cli_full_errors(capsys: pytest.CaptureFixture[str]) -> None:

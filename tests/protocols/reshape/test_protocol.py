@@ -269,7 +269,7 @@ def test_cli_reshape_json_and_out(tmp_path: Path, capsys: pytest.CaptureFixture[
     for key in ("robots", "seed", "messages_sent", "wall_s", "observer_goal_s"):
         assert key in summary
     files = {p.name for p in (tmp_path / "o").iterdir()}
-    assert {"summary.json", "trace.jsonl", "reshape.gif", "final_shape.png"} <= files
+    assert {"summary.json", "trace.jsonl", "snapshots.parquet", "final_shape.png"} <= files
 
 
 def test_cli_reshape_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
