@@ -7,9 +7,13 @@ import json
 import math
 from pathlib import Path
 
+import networkx as nx
+
 from analysis.topology import topology_stats
 from swarm_des.errors import ConfigError
+from swarm_des.graph_files import is_graph_file, read_graph_file
 from swarm_des.networks import generate_network, load_network, write_network
+from swarm_des.rundata import load_run
 from swarm_des.scenario import Command
 
 __all__ = ["NetworkCommand"]
@@ -19,7 +23,7 @@ class NetworkCommand(Command):
     """Generate random triangle-grid networks, print their topology, plot them."""
 
     name = "network"
-    help = "triangle-grid networks: generate, stats, plot"
+    help = "networks: generate triangle grids; stats and plot of a network, graph or run"
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         sub = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
@@ -28,10 +32,22 @@ class NetworkCommand(Command):
         gen.add_argument("--seed", type=int, default=0, help="seed (default 0)")
         gen.add_argument("-o", "--output", type=Path, required=True, help="file to write")
         stats = sub.add_parser("stats", help="topology record of a network")
-        stats.add_argument("network", help="shipped name (e.g. 30-1) or file")
+        stats.add_argument("network", help=_WHAT)
         stats.add_argument("--json", action="store_true", help="print JSON")
         plot = sub.add_parser("plot", help="draw a network to a PNG")
-        plot.add_argument("network", help="shipped name (e.g. 30-1) or file")
+        plot.add_argument("network", help=_WHAT)
+        for p in (stats, plot):
+            p.add_argument(
+                "--at",
+                type=float,
+                help="of a run folder: the graph at time T (default: its last snapshot)",
+            )
+            p.add_argument(
+                "--layer",
+                choices=("range", "link"),
+                default="range",
+                help="of a run folder: range graph or declared links (default range)",
+            )
         plot.add_argument("-o", "--output", type=Path, required=True, help="PNG to write")
         plot.add_argument("--source", type=int, default=0, help="gradient source (default 0)")
         plot.add_argument("--labels", action="store_true", help="draw node ids")
@@ -44,8 +60,7 @@ class NetworkCommand(Command):
             write_network(net, args.output)
             print(f"wrote {args.output} ({net.size} nodes, {len(net.edges())} edges)")
             return 0
-        net = load_network(args.network)
-        graph = net.to_graph()
+        graph = _graph(args)
         if args.action == "stats":
             record = topology_stats(graph).to_dict()
             record = {"network": args.network, **record}
@@ -58,12 +73,36 @@ class NetworkCommand(Command):
             return 0
         from analysis.plots import plot_network, save_figure  # matplotlib only when plotting
 
-        if not 0 <= args.source < net.size:
-            raise ConfigError(f"--source: must be a node 0..{net.size - 1}; got {args.source}")
+        size = graph.number_of_nodes()
+        if not 0 <= args.source < size:
+            raise ConfigError(f"--source: must be a node 0..{size - 1}; got {args.source}")
         ax = plot_network(graph, color_by="gradient", source=args.source, labels=args.labels)
         save_figure(ax, str(args.output))
         print(f"wrote {args.output}")
         return 0
+
+
+_WHAT = "shipped name (e.g. 30-1), network or graph file, or a run folder (--out)"
+
+
+def _graph(args: argparse.Namespace) -> nx.Graph:
+    """The graph ``args.network`` names: a run folder's at ``--at``, a graph file, a network."""
+    spec = Path(args.network)
+    if spec.is_dir():
+        run = load_run(spec)
+        t = float(run.times[-1]) if args.at is None and len(run.times) else args.at
+        if t is None:
+            raise ConfigError(f"--at: {spec} has no snapshots; give a time")
+        g = run.graph_at(t, args.layer)
+        for _, data in g.nodes(data=True):
+            if "x" in data:
+                data["pos"] = (data["x"], data["y"])
+        return g
+    if args.at is not None:
+        raise ConfigError("--at: only for a run folder")
+    if is_graph_file(spec):
+        return read_graph_file(spec)
+    return load_network(args.network).to_graph()
 
 
 def _jsonable(record: dict) -> dict:

@@ -11,7 +11,8 @@ from typing import Any
 
 from swarm_des.config import SwarmConfig
 from swarm_des.errors import ConfigError
-from swarm_des.networks import Placement, load_network, place_network
+from swarm_des.graph_files import is_graph_file, read_graph_file
+from swarm_des.networks import Placement, load_network, place_graph, place_network
 from swarm_des.scenario import ScenarioEnv
 
 __all__ = ["network_arguments", "network_config", "protocol_table"]
@@ -21,7 +22,8 @@ def network_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--network",
         default="30-1",
-        help="a shipped network name (e.g. 100-1) or a network file (default 30-1)",
+        help="a shipped network name (e.g. 100-1), a network file, or a graph file: "
+        ".graphml (x, y node attributes), .edges/.edgelist/.csv edge list (default 30-1)",
     )
     parser.add_argument(
         "--until", type=float, default=600.0, help="simulated-time cap in seconds (default 600)"
@@ -30,17 +32,20 @@ def network_arguments(parser: argparse.ArgumentParser) -> None:
 
 def network_config(args: argparse.Namespace, env: ScenarioEnv) -> tuple[Placement, SwarmConfig]:
     """Place the robots of ``--network`` and build the run's config from the common flags."""
-    net = load_network(args.network)
-    placement = place_network(net)
+    if is_graph_file(args.network):  # GraphML or an edge list
+        placement = place_graph(read_graph_file(args.network))
+    else:
+        placement = place_network(load_network(args.network))
+    size = len(placement.positions)
     robots = getattr(args, "robots", None)
-    if robots is not None and robots != net.size:
+    if robots is not None and robots != size:
         raise ConfigError(
-            f"--robots: network {args.network} has {net.size} robots; got {robots} "
+            f"--robots: network {args.network} has {size} robots; got {robots} "
             f"(leave --robots out with --network)"
         )
-    args.robots = net.size
+    args.robots = size
     cfg = env.swarm_config(
-        robots=net.size,
+        robots=size,
         arena=placement.arena,
         comm_range=placement.comm_range,
         sensing_range=placement.comm_range,
