@@ -21,7 +21,9 @@ def test_readme_starts_with_demo_and_test_commands():
 def test_ci_runs_exactly_the_readme_test_command():
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
     commands = [
-        line for line in ci.splitlines() if line and not line.startswith(("#", "set ", "cd "))
+        line
+        for line in ci.splitlines()
+        if line and not line.startswith(("#", "set ", "cd ", "bash .ci/"))  # set-up scripts
     ]
     assert commands == [bash_blocks()[1]]
 
