@@ -11,6 +11,7 @@ table and key.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import math
 import shutil
@@ -422,9 +423,11 @@ def execute(
     if protocol:
         doc["protocol"] = protocol
     resolved: dict[str, Any] = {"swarm": doc["swarm"], "protocol": protocol}
-    params = run.extra_config.get("protocol") if run.extra_config else None
-    if params:
-        resolved["protocol_params"] = tidy(params, None)
+    record = run.extra_config.get("protocol") if run.extra_config else None
+    if record:
+        resolved["scenario_record"] = tidy(record, None)
+    if dataclasses.is_dataclass(run.params):
+        resolved["protocol_params"] = tidy(dataclasses.asdict(run.params), None)
     head = header(scenario=p.name, seed=p.args.seed, config=resolved, inputs=inputs, digest=digest)
     summary = tidy({**run.summary, "digest": digest})
     outcome = RunOutcome(p.name, p.args.seed, summary, head, doc, run, copies)

@@ -35,7 +35,10 @@ class ScenarioRun:
     write_artifacts : callable or None
         ``write_artifacts(out_dir)`` writes pictures and the like.
     extra_config : dict
-        More TOML tables for ``config.toml`` (the protocol's parameters).
+        The scenario's own record of its settings (shown in the ``summary.json`` header;
+        ``config.toml`` holds the scenario's flags, read back by ``--config``).
+    params : dataclass or None
+        The protocol's parameter record (all fields, defaults included), for the header.
     """
 
     summary: dict[str, Any]
@@ -43,6 +46,7 @@ class ScenarioRun:
     result: RunResult | None = None
     write_artifacts: Callable[[Path], None] | None = None
     extra_config: dict[str, Any] = field(default_factory=dict)
+    params: Any = None
 
 
 class ScenarioEnv:

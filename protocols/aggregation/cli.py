@@ -72,6 +72,7 @@ class AggregateScenario(Scenario):
 
         return ScenarioRun(
             summary=run.summary,
+            params=params,
             config=config,
             result=run.result,
             write_artifacts=write_artifacts,

@@ -9,6 +9,7 @@ from protocols.consensus.protocol import ConsensusParams
 from protocols.consensus.run import ConsensusMetrics, run_consensus_sim
 from swarm_des.errors import ConfigError
 from swarm_des.fixed_network import network_arguments, network_config, protocol_table
+from swarm_des.outputs import tidy
 from swarm_des.scenario import Scenario, ScenarioEnv, ScenarioRun
 from swarm_des.trace import atomic_write_text
 
@@ -20,7 +21,7 @@ def _metrics_csv(metrics: ConsensusMetrics) -> str:
     for t, g, h, a in zip(
         metrics.times, metrics.groups, metrics.entropy_sum, metrics.agreeing, strict=True
     ):
-        rows.append(f"{t!r},{g},{h!r},{a!r}")
+        rows.append(",".join(str(tidy(v)) for v in (t, g, h, a)))  # one rounding everywhere
     return "\n".join(rows) + "\n"
 
 
@@ -86,6 +87,7 @@ class ConsensusScenario(Scenario):
                 until=args.until,
             )
             artifacts = None
+            params = None  # the round-synchronised engine takes its settings as arguments
         else:
             params = ConsensusParams(
                 decisions=args.decisions,
@@ -110,6 +112,7 @@ class ConsensusScenario(Scenario):
         summary.pop("messages_by_kind", None)
         return ScenarioRun(
             summary=summary,
+            params=params,
             config=cfg,
             result=result,
             write_artifacts=artifacts,

@@ -50,6 +50,7 @@ class LoopFormationScenario(Scenario):
         }
         return ScenarioRun(
             summary=summary,
+            params=params,
             config=config,
             result=out.result,
             extra_config={"protocol": {"name": "loop-formation", "until": args.until}},

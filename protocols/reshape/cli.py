@@ -82,6 +82,7 @@ class ReshapeScenario(Scenario):
         summary = reshape_summary(out, shape, env.seed, robots)
         return ScenarioRun(
             summary=summary,
+            params=params,
             config=config,
             result=out.result,
             write_artifacts=_reshape_artifacts(out, shape, params, config.arena),

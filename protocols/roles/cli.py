@@ -41,5 +41,9 @@ class RolesScenario(Scenario):
         summary = {"scenario": "roles", "network": args.network, **summary}
         summary.pop("messages_by_kind", None)
         return ScenarioRun(
-            summary=summary, config=cfg, result=result, extra_config=protocol_table("roles", args)
+            summary=summary,
+            config=cfg,
+            result=result,
+            extra_config=protocol_table("roles", args),
+            params=params,
         )

@@ -16,7 +16,14 @@ SCENARIOS = {
     "reshape": ["--robots", "10", "--shape", "square"],
     "full": ["--robots", "10", "--shapes", "square,triangle"],
     "loop-first": ["--robots", "10", "--shapes", "square,triangle", "--loop-roles", "wave"],
+    "loop-formation": ["--robots", "8"],
 }
+
+
+def test_every_installed_scenario_is_covered():
+    from importlib.metadata import entry_points
+
+    assert set(SCENARIOS) == {ep.name for ep in entry_points(group="swarm_des.scenarios")}
 
 
 @pytest.mark.slow
@@ -35,6 +42,8 @@ def test_every_scenario_folder_replays_to_the_same_digest(name, tmp_path, capsys
     assert config["protocol"]  # the scenario's own settings, read back by --config
     got = replay(out)
     assert got["matches"], got
+    if name in ("consensus", "roles", "aggregate", "reshape", "loop-formation"):
+        assert head["config"]["protocol_params"]  # every field of the protocol's parameters
     assert main(["replay", str(out)]) == 0
     assert "digest matches" in capsys.readouterr().out
 
