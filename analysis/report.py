@@ -53,7 +53,7 @@ def unit_of(metric: str) -> str:
         return "s"
     if "periods" in metric:
         return "control periods"
-    if metric.startswith("messages"):
+    if metric.startswith(("messages", "message_")):
         return "messages"
     return ""
 

@@ -16,8 +16,8 @@ run() {
         seed_robots) study seed_robots aggregation_time seed_fraction --metric messages_sent ;;
         convergence) study convergence periods decisions --metric first_agreement_periods ;;
         loss_consensus) study loss_consensus periods loss --metric messages_sent ;;
-        loss_roles) study loss_roles final_time loss --metric message_copies ;;
-        role_messages) study role_messages message_copies robots --by robots ;;
+        loss_roles) study loss_roles final_time loss --metric message_copies --success bijection ;;
+        role_messages) study role_messages message_copies robots --by robots --success bijection ;;
         *) echo "unknown study $1" >&2; exit 2 ;;
     esac
 }
