@@ -1,20 +1,22 @@
 #!/usr/bin/env bash
 # Every study of the README, one command each: a sweep into studies/out/NAME, then its
-# report table (studies/out/NAME/report.csv) and figure (studies/NAME.png).
+# report table (studies/results/NAME.csv, the runs in NAME_runs.csv) and figure (studies/NAME.png).
 # Usage: bash studies/run_all.sh [NAME ...]   (default: all; rerunning skips finished runs)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 swarm() { python3 -m swarm_des.cli "$@"; }
+mkdir -p studies/results
 study() {  # NAME METRIC X [report flags...]
     local name=$1 metric=$2 x=$3; shift 3
     swarm sweep --study "studies/$name.toml" --out "studies/out/$name" --workers 2
     swarm report "studies/out/$name" --metric "$metric" "$@" --x "$x" \
-        --csv "studies/out/$name/report.csv" --plot "studies/$name.png"
+        --csv "studies/results/$name.csv" --plot "studies/$name.png"
+    cp "studies/out/$name/results.csv" "studies/results/${name}_runs.csv"
 }
 run() {
     case $1 in
         seed_robots) study seed_robots aggregation_time seed_fraction --metric messages_sent ;;
-        convergence) study convergence periods decisions --metric first_agreement_periods ;;
+        convergence) study convergence periods decisions --metric first_agreement_periods --metric steps ;;
         loss_consensus) study loss_consensus periods loss --metric messages_sent ;;
         loss_roles) study loss_roles final_time loss --metric message_copies --success bijection ;;
         role_messages) study role_messages message_copies robots --by robots --success bijection ;;
