@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from protocols.gossip.run import gossip_arena_side, run_gossip
+from swarm_des.errors import ConfigError
 from swarm_des.scenario import Scenario, ScenarioEnv, ScenarioRun
 
 __all__ = ["GossipScenario"]
@@ -41,6 +43,10 @@ class GossipScenario(Scenario):
 
     def run(self, args: argparse.Namespace, env: ScenarioEnv) -> ScenarioRun:
         robots = args.robots if args.robots is not None else 100
+        if robots < 1:
+            raise ConfigError(f"--robots: must be >= 1; got {robots}")
+        if not (math.isfinite(args.degree) and args.degree > 0):
+            raise ConfigError(f"--degree: must be a finite number > 0; got {args.degree}")
         side = gossip_arena_side(robots, 0.65, args.degree)
         config = env.swarm_config(robots=robots, arena=(side, side), dormant=(0.0, 1.0))
         summary, _, result = run_gossip(
