@@ -22,6 +22,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -340,6 +341,10 @@ def _load_done(out: Path, runs: Sequence[SweepRun]) -> dict[str, dict[str, Any]]
     return done
 
 
+def _load_table_libraries() -> None:
+    import pandas  # noqa: F401  (half a second the client would otherwise spend at the end)
+
+
 def _run_process_pool(
     batches: list[list[SweepRun]], workers: int, emit: Callable[[dict[str, Any]], None]
 ) -> None:
@@ -354,6 +359,10 @@ def _run_process_pool(
         # keep only a few tasks queued per worker, so a killed sweep has little in flight
         for batch in itertools.islice(queue, 2 * workers):
             pending.add(pool.submit(run_batch, batch))
+        if len(getattr(pool, "_processes", ())) == workers:
+            # every worker is forked (no fork may meet a thread mid-import): the table's
+            # libraries load while the runs run
+            threading.Thread(target=_load_table_libraries, daemon=True).start()
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished:
