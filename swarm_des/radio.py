@@ -26,11 +26,13 @@ import numpy as np
 from swarm_des.events import ScheduledEvent
 from swarm_des.latency import parse_latency
 from swarm_des.rng import BufferedUniform
+from swarm_des.schedule import CopyInfo
 
 if TYPE_CHECKING:
     import simpy
 
     from swarm_des.config import SwarmConfig
+    from swarm_des.schedule import ScheduleSource
     from swarm_des.world import World
 
 __all__ = ["DeliveryRecord", "MessageCounters", "Radio"]
@@ -103,6 +105,9 @@ class Radio:
         returns a loss reason if the robot could not take it (crashed, asleep), else None.
     log : bool
         Keep a :class:`DeliveryRecord` for every copy (memory grows with traffic).
+    schedule : ScheduleSource, optional
+        Asked about every copy after the radio model has decided it; may lose, delay or
+        duplicate it (see :mod:`swarm_des.schedule`). Without one, nothing of it runs.
     """
 
     def __init__(
@@ -113,6 +118,7 @@ class Radio:
         rng: np.random.Generator,
         receivers: Sequence[Callable[[int, Any], str | None]],
         log: bool = False,
+        schedule: ScheduleSource | None = None,
     ) -> None:
         self.env = env
         self.world = world
@@ -131,6 +137,13 @@ class Radio:
         self.log: list[DeliveryRecord] | None = [] if log else None
         self._next_id = 0
         self._kinds: dict[type, dict[str, int]] = {}  # per message class, skips the name
+        self.schedule = schedule
+        self._copies_decided = 0  # the run-wide copy index schedules refer to
+        if schedule is not None:
+            # an instance attribute shadows the method: the unscheduled paths stay as they
+            # were, not even a test of ``schedule`` per copy
+            self._faultless = False
+            self._copy = self._copy_scheduled  # type: ignore[method-assign]
 
     def _latency(self) -> float:
         i = self._lat_i
@@ -206,6 +219,48 @@ class Radio:
             send.kind["duplicated"] += 1
             self.counters.in_flight += 1
             _Delivery(self.env, self._latency(), self._arrive, send, receiver, True)
+
+    def _copy_scheduled(self, send: _Send, receiver: int) -> None:
+        """:meth:`_copy` under a schedule source.
+
+        Every copy draws the same random numbers whatever its fate (a loss draw if there
+        is loss, a duplication draw if there is duplication, one latency and a second one
+        for the model's duplicate), so a perturbed copy does not shift the random streams
+        of the copies after it. With no loss and no duplication an empty schedule gives
+        the run without one.
+        """
+        index = self._copies_decided
+        self._copies_decided = index + 1
+        for part in self.partitions:
+            if part.cuts(send.sender, receiver, send.sent_at):
+                self._lose(send, receiver, "partition", False)
+                return
+        lost = bool(self.loss) and self._uniform.next() < self.loss
+        dup = bool(self.duplication) and self._uniform.next() < self.duplication
+        latency = self._latency()
+        again = self._latency() if dup else 0.0  # the model's duplicate: its own latency
+        assert self.schedule is not None
+        info = CopyInfo(
+            index, type(send.msg).__name__, send.sender, receiver, send.sent_at, latency
+        )
+        fate = self.schedule.fate(info)
+        if fate is not None:
+            if fate.action == "lose":
+                lost = True
+            elif fate.action == "delay":
+                latency += fate.delay
+            else:
+                lost, dup, again = False, True, latency + fate.delay
+        if lost:
+            self._lose(send, receiver, "loss", False)
+            return
+        self.counters.in_flight += 1
+        _Delivery(self.env, latency, self._arrive, send, receiver, False)
+        if dup:
+            self.counters.duplicated += 1
+            send.kind["duplicated"] += 1
+            self.counters.in_flight += 1
+            _Delivery(self.env, again, self._arrive, send, receiver, True)
 
     def _arrive(self, event: _Delivery) -> None:
         send, receiver = event.send, event.receiver

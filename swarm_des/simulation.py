@@ -13,6 +13,7 @@ Examples
 from __future__ import annotations
 
 import gc
+import os
 import time as wallclock
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -32,6 +33,7 @@ from swarm_des.graph import CommGraph
 from swarm_des.radio import Radio
 from swarm_des.rng import RngTree
 from swarm_des.robot import RobotContext
+from swarm_des.schedule import Schedule, ScheduleSource, load_schedule
 from swarm_des.trace import JsonlWriter, Observer, RunResult, Snapshot, TraceEvent
 from swarm_des.world import World
 
@@ -95,6 +97,10 @@ class Simulation:
     message_log : bool, optional
         Keep a record of every message copy's fate (``sim.radio.log``, and
         ``RunResult.messages``). By default off, unless inside :func:`logging_messages`.
+    schedule : ScheduleSource, Schedule or path, optional
+        Perturb chosen message copies (lose, delay, duplicate): a source the radio asks
+        about every copy, a fixed :class:`~swarm_des.schedule.Schedule`, or the path of a
+        schedule file to replay (see :mod:`swarm_des.schedule`).
     """
 
     def __init__(
@@ -108,6 +114,7 @@ class Simulation:
         keep_trace: bool = True,
         writer: JsonlWriter | None = None,
         message_log: bool | None = None,
+        schedule: ScheduleSource | Schedule | str | os.PathLike[str] | None = None,
     ) -> None:
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
             raise ConfigError(f"Simulation.seed: must be an integer >= 0; got {seed!r}")
@@ -129,6 +136,7 @@ class Simulation:
             self.rngs.subsystem("radio"),
             receivers,
             log=_MESSAGE_LOG.get() if message_log is None else message_log,
+            schedule=_schedule_source(schedule),
         )
         self.graph = CommGraph(self.world, config.comm_range, clock=lambda: self.env.now)
         self.observers = tuple(observers)
@@ -357,3 +365,21 @@ class Simulation:
             "index_rebuilds": self.world.rebuilds,
             "crashed": sum(r.crashed for r in self.robots),
         }
+
+
+def _schedule_source(
+    schedule: ScheduleSource | Schedule | str | os.PathLike[str] | None,
+) -> ScheduleSource | None:
+    """The source the radio asks: a schedule (or its file) is replayed exactly."""
+    if schedule is None:
+        return None
+    if isinstance(schedule, str | os.PathLike):
+        schedule = load_schedule(schedule)
+    if isinstance(schedule, Schedule):
+        return schedule.source()
+    if not isinstance(schedule, ScheduleSource):
+        raise ConfigError(
+            "Simulation.schedule: must be a ScheduleSource (with a fate(info) method), a "
+            f"Schedule or a schedule file; got {type(schedule).__name__}"
+        )
+    return schedule

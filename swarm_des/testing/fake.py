@@ -1,11 +1,7 @@
-"""Helpers for testing protocols: a fake robot context, invariant checks, strategies.
+""":class:`FakeContext`: a protocol's handlers unit-tested with no simulator.
 
-:class:`FakeContext` lets a protocol's handlers be unit-tested with no simulator: it
-records what the protocol sent, which timers it set and what it recorded, and returns
+It records what the protocol sent, which timers it set and what it recorded, and returns
 whatever neighbours the test puts in it.
-
-The Hypothesis strategies are imported lazily, so the package does not need Hypothesis
-at run time.
 """
 
 from __future__ import annotations
@@ -16,17 +12,9 @@ from typing import Any
 import numpy as np
 
 from swarm_des.config import SwarmConfig
-from swarm_des.radio import MessageCounters
 from swarm_des.world import Neighbour, Wall
 
-__all__ = [
-    "FakeContext",
-    "FakeTimer",
-    "check_counters",
-    "latency_specs",
-    "radio_configs",
-    "swarm_configs",
-]
+__all__ = ["FakeContext", "FakeTimer"]
 
 
 @dataclass(eq=False)
@@ -145,64 +133,3 @@ class FakeContext:
         self.sent.clear()
         self.broadcasts.clear()
         self.records.clear()
-
-
-def check_counters(c: MessageCounters) -> None:
-    """Assert the radio's accounting identities, in total and per message kind.
-
-    ``copies + duplicated == delivered + lost + in_flight`` and the loss reasons add up
-    to ``lost``; per kind, the same without the messages still in flight.
-    """
-    assert c.copies + c.duplicated == c.delivered + c.lost + c.in_flight, c.as_dict()
-    assert c.in_flight >= 0
-    assert sum(c.lost_by_reason.values()) == c.lost, c.as_dict()
-    flight = sum(
-        k["copies"] + k["duplicated"] - k["delivered"] - k["lost"] for k in c.by_kind.values()
-    )
-    assert flight == c.in_flight
-    assert sum(k["sent"] for k in c.by_kind.values()) == c.sent
-
-
-def latency_specs() -> Any:
-    """Hypothesis strategy of latency spec strings of every model."""
-    from hypothesis import strategies as st
-
-    small = st.floats(0.0005, 0.05)
-    return st.one_of(
-        small.map(lambda x: f"const:{x!r}"),
-        st.tuples(small, small).map(lambda ab: f"uniform:{min(ab)!r},{max(ab)!r}"),
-        small.map(lambda m: f"exp:{m!r}"),
-        st.tuples(st.floats(-7.0, -3.0), st.floats(0.0, 1.0)).map(
-            lambda p: f"lognormal:{p[0]!r},{p[1]!r}"
-        ),
-    )
-
-
-def radio_configs(
-    losses: tuple[float, ...] = (0.0, 0.05, 0.2, 0.3),
-    duplications: tuple[float, ...] = (0.0, 0.1, 0.3),
-) -> Any:
-    """Hypothesis strategy of radio configs: every latency model, some loss and duplication."""
-    from hypothesis import strategies as st
-
-    from swarm_des.config import RadioConfig
-
-    return st.builds(
-        RadioConfig,
-        latency=latency_specs(),
-        loss=st.sampled_from(losses),
-        duplication=st.sampled_from(duplications),
-    )
-
-
-def swarm_configs(max_robots: int = 40) -> Any:
-    """Hypothesis strategy of small, valid swarm configs with random radio faults."""
-    from hypothesis import strategies as st
-
-    return st.builds(
-        SwarmConfig,
-        robots=st.integers(2, max_robots),
-        arena=st.floats(1.0, 4.0).map(lambda s: (s, s)),
-        dormant=st.sampled_from([(0.0, 0.0), (0.0, 0.5), (0.2, 1.0)]),
-        radio=radio_configs(),
-    )
