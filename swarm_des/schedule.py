@@ -126,7 +126,11 @@ class Perturbation:
 @runtime_checkable
 class ScheduleSource(Protocol):
     """What the radio asks about every copy. ``fate`` returns a perturbation or None
-    (None: the copy goes as the radio model decided)."""
+    (None: the copy goes as the radio model decided).
+
+    A source may also have an ``after_run()`` method: :meth:`Simulation.run` calls it when
+    the run ends, so a source can raise there what it could not raise inside the event
+    loop (simpy re-raises a copy of an exception from a process, not the exception)."""
 
     def fate(self, info: CopyInfo) -> Perturbation | None: ...
 

@@ -302,6 +302,9 @@ class Simulation:
         finally:
             gc.unfreeze()
             gc.set_threshold(*thresholds)
+        after = getattr(self.radio.schedule, "after_run", None)
+        if after is not None:  # a schedule source may raise only outside the event loop
+            after()
         wall_s = wallclock.perf_counter() - start
         result = RunResult(
             config=self.config,

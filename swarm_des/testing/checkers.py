@@ -105,18 +105,22 @@ def check_integrity(commits: Commits) -> str | None:
     return f"integrity: robots {_robots(twice)} committed more than once (robot {r}: {times})"
 
 
-def check_termination(commits: Commits, robots: Iterable[int], *, by: float) -> str | None:
-    """Termination by ``by``: every one of ``robots`` committed at or before that time."""
+def check_termination(
+    commits: Commits, robots: Iterable[int], *, by: float, verb: str = "committed"
+) -> str | None:
+    """Termination by ``by``: every one of ``robots`` committed at or before that time
+    (``verb`` names the event in the message, e.g. ``"knew it was final"``)."""
+    robots = list(robots)
     late = {r: commits[r][0][0] for r in robots if r in commits and commits[r][0][0] > by}
     never = [r for r in robots if r not in commits]
     if not late and not never:
         return None
     parts = []
     if never:
-        parts.append(f"robots {_robots(never)} never committed")
+        parts.append(f"robots {_robots(never)} never {verb}")
     if late:
         r = max(late, key=late.__getitem__)
-        parts.append(f"robots {_robots(late)} committed late (robot {r} at t={late[r]:.6f})")
+        parts.append(f"robots {_robots(late)} {verb} late (robot {r} at t={late[r]:.6f})")
     return f"termination by t={by:g}: " + "; ".join(parts)
 
 
@@ -200,7 +204,7 @@ def check_roles(own: Sequence[int], views: Mapping[int, Sequence[int]]) -> str |
             problems[-1] += f" ({len(shared)} roles shared)"
     free = sorted(set(range(n)) - set(holders))
     if free:
-        problems.append(f"roles {_robots(free)} held by nobody")
+        problems.append(f"role(s) {_robots(free)} held by nobody")
     bad = [r for r in holders if not 0 <= r < n]
     if bad:
         problems.append(f"roles {sorted(bad)} out of range 0..{n - 1}")

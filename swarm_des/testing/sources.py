@@ -79,6 +79,7 @@ class HypothesisSchedule:
         self.left = data.draw(st.integers(0, max_perturbations), label="perturbed copies")
         self.applied: list[Perturbation] = []
         self._seen = 0
+        self._stopped: BaseException | None = None
         self._next = self._draw_gap() if self.left else math.inf
 
     def _draw_gap(self) -> float:
@@ -92,13 +93,27 @@ class HypothesisSchedule:
         if index < self._next:
             return None
         draw, st = self._data.draw, self._st
-        action = draw(st.sampled_from(self._actions), label="action")
-        delay = 0.0 if action == "lose" else draw(self._delay, label="delay")
+        try:
+            action = draw(st.sampled_from(self._actions), label="action")
+            delay = 0.0 if action == "lose" else draw(self._delay, label="delay")
+            self.left -= 1
+            self._next = self._draw_gap() if self.left else math.inf
+        except BaseException as exc:  # noqa: BLE001 - Hypothesis' StopTest, re-raised below
+            # Hypothesis ends an example whose data ran out by raising StopTest from the
+            # draw. Raised in a robot's process, simpy would re-raise a copy Hypothesis no
+            # longer recognises: keep it, perturb nothing more, raise it after the run.
+            self._stopped = exc
+            self.left, self._next = 0, math.inf
+            return None
         p = Perturbation(info.copy, action, delay).applied_to(info)
         self.applied.append(p)
-        self.left -= 1
-        self._next = self._draw_gap() if self.left else math.inf
         return p
+
+    def after_run(self) -> None:
+        """Called by :meth:`Simulation.run` at its end: re-raise what a draw raised."""
+        if self._stopped is not None:
+            exc, self._stopped = self._stopped, None
+            raise exc
 
     def schedule(self, run: Mapping[str, Any] | None = None) -> Schedule:
         """What was applied, as a :class:`~swarm_des.schedule.Schedule` to save and replay."""

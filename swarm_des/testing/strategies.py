@@ -108,24 +108,24 @@ def placements(
         raise ValueError(f"sizes: need 1 <= min_size <= max_size; got {min_size}, {max_size}")
 
     @st.composite
-    def draw(data: Any) -> Placement:
-        kind = data.draw(st.sampled_from(tuple(kinds)), label="kind")
+    def build(draw: Any) -> Placement:
+        kind = draw(st.sampled_from(tuple(kinds)), label="kind")
         hi = max_size
         if max_diameter is not None and kind == "line":
             hi = min(hi, max_diameter + 1)  # a line's diameter is its length
         elif max_diameter is not None and kind == "loop":
             hi = min(hi, 2 * max_diameter + 1)
         assume(hi >= min_size)
-        size = data.draw(st.integers(min_size, hi), label="size")
+        size = draw(st.integers(min_size, hi), label="size")
         seed = 0
         if kind in ("trigrid", "geometric"):
-            seed = data.draw(st.integers(0, 2**16), label="seed")
+            seed = draw(st.integers(0, 2**16), label="seed")
         pl = make_placement(kind, size, seed)
         d = nx.diameter(pl.graph) if size > 1 else 0
         assume(d >= min_diameter and (max_diameter is None or d <= max_diameter))
         return pl
 
-    return draw()
+    return build()
 
 
 def latency_specs() -> Any:
@@ -249,36 +249,36 @@ def fault_plans(
     later = st.floats(0.0, horizon)  # how long before the horizon: shrinks to 0 (later)
 
     @st.composite
-    def draw(data: Any) -> FaultPlan:
+    def build(draw: Any) -> FaultPlan:
         crashes: list[Crash] = []
         live = nx.Graph(graph)
-        for _ in range(data.draw(st.integers(0, max_crashes), label="crashes")):
+        for _ in range(draw(st.integers(0, max_crashes), label="crashes")):
             if live.number_of_nodes() <= 1:
                 break
             cut = set() if crash_cut_vertices else set(nx.articulation_points(live))
             pool = sorted(set(live) - cut)
             if not pool:
                 break
-            victim = data.draw(st.sampled_from(pool), label="crashed robot")
-            crashes.append(Crash(robot=victim, time=horizon - data.draw(later)))
+            victim = draw(st.sampled_from(pool), label="crashed robot")
+            crashes.append(Crash(robot=victim, time=horizon - draw(later)))
             live.remove_node(victim)
         partitions = []
-        for _ in range(data.draw(st.integers(0, max_partitions), label="partitions")):
-            side = data.draw(
+        for _ in range(draw(st.integers(0, max_partitions), label="partitions")):
+            side = draw(
                 st.sets(st.integers(0, n - 1), min_size=1, max_size=max(1, n - 1)), label="cut"
             )
-            start = horizon - data.draw(later)
-            length = data.draw(st.floats(0.01, max_partition_length), label="partition length")
+            start = horizon - draw(later)
+            length = draw(st.floats(0.01, max_partition_length), label="partition length")
             partitions.append(
                 Partition(robots=tuple(sorted(side)), start=start, end=start + length)
             )
         bursts = []
-        for _ in range(data.draw(st.integers(0, max_bursts), label="bursts")):
-            start = horizon - data.draw(later)
-            length = data.draw(st.floats(0.01, max_burst_length), label="burst length")
-            loss = data.draw(st.floats(*burst_loss), label="burst loss")
-            seed = data.draw(st.integers(0, 2**16), label="burst seed")
+        for _ in range(draw(st.integers(0, max_bursts), label="bursts")):
+            start = horizon - draw(later)
+            length = draw(st.floats(0.01, max_burst_length), label="burst length")
+            loss = draw(st.floats(*burst_loss), label="burst loss")
+            seed = draw(st.integers(0, 2**16), label="burst seed")
             bursts.append(LossBurst(start=start, end=start + length, loss=loss, seed=seed))
         return FaultPlan(tuple(crashes), tuple(partitions), tuple(bursts))
 
-    return draw()
+    return build()

@@ -1,0 +1,204 @@
+"""Properties of consensus and roles written with swarm_des.testing, shared by the
+project's property tests and the planted-bug tests (which run them on broken variants)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+from protocols.consensus import ConsensusParams, ConsensusRobot
+from protocols.consensus_run import consensus_config
+from protocols.roles import RolesParams, RolesRobot
+from swarm_des.config import RadioConfig
+from swarm_des.networks import Placement
+from swarm_des.schedule import ScheduleSource
+from swarm_des.simulation import Simulation
+from swarm_des.testing import (
+    CommitWatch,
+    check_agreement,
+    check_integrity,
+    check_messages,
+    check_roles,
+    check_termination,
+    check_validity,
+    commits_from_trace,
+)
+
+CAP = 200.0  # simulated seconds: the stated termination cap of the properties
+
+
+@dataclass
+class Outcome:
+    """One checked run: the failure messages (empty if every guarantee held)."""
+
+    failures: list[str]
+    sim: Simulation
+    result: Any
+
+    @property
+    def message(self) -> str | None:
+        return "\n".join(self.failures) or None
+
+
+def _live(sim: Simulation) -> list[int]:
+    return [i for i, r in enumerate(sim.robots) if not r.crashed]
+
+
+def consensus_outcome(
+    pl: Placement,
+    *,
+    seed: int,
+    params: ConsensusParams,
+    schedule: ScheduleSource | None = None,
+    radio: RadioConfig | None = None,
+    faults: Any = None,
+    robot: Callable[[ConsensusParams], ConsensusRobot] = ConsensusRobot,
+    until: float = CAP,
+) -> Outcome:
+    """Run consensus on ``pl`` and check agreement, validity, integrity, termination by
+    ``until``, no commit before agreement (at every commit) and the message accounting."""
+    extra = {} if faults is None else {"faults": faults}
+    cfg = consensus_config(pl, radio=radio or RadioConfig(), **extra)
+
+    def value(sim: Simulation, i: int) -> int:
+        p = sim.protocols[i]
+        return p.committed if p.committed >= 0 else p.decision
+
+    watch = CommitWatch(value, pl.graph)
+    sim = Simulation(
+        cfg,
+        lambda i: robot(params),
+        seed=seed,
+        positions=pl.positions,
+        observers=(watch,),
+        schedule=schedule,
+    )
+
+    def all_committed(s: Simulation) -> bool:
+        return all(s.protocols[i].committed >= 0 for i in _live(s))
+
+    result = sim.run(until=until, stop_when=all_committed)
+    live = _live(sim)
+    commits = commits_from_trace(result.trace)
+    # a robot's option is its first argmax (its first "d<k>" state)
+    options: dict[int, int] = {}
+    for e in result.trace:
+        label = str(e.get("state", ""))
+        if e.kind == "state" and label.startswith("d") and e.robot not in options:
+            options[e.robot] = int(label[1:])
+    checks = [
+        check_agreement(commits, live),
+        check_validity(commits, options),
+        check_integrity(commits),
+        check_termination(commits, live, by=until),
+        watch.check(),
+        check_messages(sim.counters),
+    ]
+    return Outcome([c for c in checks if c is not None], sim, result)
+
+
+def roles_outcome(
+    pl: Placement,
+    *,
+    seed: int,
+    params: RolesParams,
+    preferences: Any = None,
+    schedule: ScheduleSource | None = None,
+    radio: RadioConfig | None = None,
+    faults: Any = None,
+    robot: Callable[..., RolesRobot] = RolesRobot,
+    until: float = CAP,
+) -> Outcome:
+    """Run the role assignment and check one-to-one roles with consistent views, that every
+    live robot knows it is final by ``until`` and at most once, and the message accounting."""
+    extra = {} if faults is None else {"faults": faults}
+    cfg = consensus_config(pl, radio=radio or RadioConfig(), **extra)
+    sim = Simulation(
+        cfg,
+        lambda i: robot(params, None if preferences is None else preferences[i]),
+        seed=seed,
+        positions=pl.positions,
+        schedule=schedule,
+    )
+
+    def all_final(s: Simulation) -> bool:
+        return all(s.protocols[i].final for i in _live(s))
+
+    result = sim.run(until=until, stop_when=all_final)
+    live = _live(sim)
+    robots = sim.protocols
+    own = [int(r.role[r.me]) for r in robots]
+    finals = commits_from_trace(result.trace, kind="final", field="role")
+    checks = [
+        check_roles(own, {i: robots[i].role for i in live}),
+        check_termination(finals, live, by=until, verb="knew it was final"),
+        check_integrity(finals),
+        check_messages(sim.counters),
+    ]
+    return Outcome([c for c in checks if c is not None], sim, result)
+
+
+def preference_rows(n: int) -> Any:
+    """Strategy of ``n`` preference rows with many ties (values from a small set)."""
+    return st.lists(
+        st.lists(st.sampled_from((0.25, 0.5, 0.75)), min_size=n, max_size=n),
+        min_size=n,
+        max_size=n,
+    )
+
+
+@dataclass
+class Hunt:
+    """What a search for a failing example found."""
+
+    examples_to_first_failure: int | None
+    examples: int
+    message: str | None  # the shrunk example's failure
+    schedule: Any  # its HypothesisSchedule
+    case: dict[str, Any]  # its placement, seed and whatever else the property needs again
+
+
+def hunt(
+    prop: Callable[..., tuple[Outcome, Any, dict[str, Any]]],
+    strategies: dict[str, Any],
+    *,
+    max_examples: int = 200,
+) -> Hunt:
+    """Run ``prop`` under Hypothesis until it fails, shrink, and keep the shrunk example.
+
+    ``prop(**drawn)`` returns ``(outcome, schedule source, case)``. Derandomised and with
+    no example database, so the search is the same on every run of the suite.
+    """
+    seen = {"n": 0, "first": None}
+    last: dict[str, Any] = {}
+
+    @settings(
+        max_examples=max_examples,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        phases=(Phase.generate, Phase.shrink),
+        suppress_health_check=list(HealthCheck),
+        report_multiple_bugs=False,
+    )
+    @given(**strategies)
+    def run(**drawn: Any) -> None:
+        seen["n"] += 1
+        outcome, source, case = prop(**drawn)
+        if outcome.message is not None:
+            if seen["first"] is None:
+                seen["first"] = seen["n"]
+            last.update(message=outcome.message, source=source, case=case)
+            raise AssertionError(outcome.message)
+
+    try:
+        run()
+    except AssertionError:
+        pass
+    return Hunt(
+        seen["first"], seen["n"], last.get("message"), last.get("source"), last.get("case", {})
+    )
