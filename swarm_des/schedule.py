@@ -191,22 +191,31 @@ class ReplaySource:
         self.schedule = schedule
         self._by_copy = {p.copy: p for p in schedule.perturbations}
         self.applied: list[Perturbation] = []
+        self.mismatch: str | None = None  # the first copy that was not the recorded one
 
     def fate(self, info: CopyInfo) -> Perturbation | None:
         p = self._by_copy.get(info.copy)
-        if p is None:
+        if p is None or self.mismatch is not None:
             return None
         recorded = (p.kind, p.sender, p.receiver)
         actual = (info.kind, info.sender, info.receiver)
         if p.kind is not None and recorded != actual:
-            raise ConfigError(
+            # raised after the run (after_run): inside it, it would look like the fault of
+            # the robot whose send reached the radio
+            self.mismatch = (
                 f"schedule: copy {info.copy} was {p.kind} {p.sender}->{p.receiver} when "
                 f"recorded but is {info.kind} {info.sender}->{info.receiver} in this run "
                 "(another config, seed or protocol?)"
             )
+            return None
         applied = p.applied_to(info)
         self.applied.append(applied)
         return applied
+
+    def after_run(self) -> None:
+        """Raise :class:`ConfigError` if the schedule did not fit the run."""
+        if self.mismatch is not None:
+            raise ConfigError(self.mismatch)
 
 
 def format_schedule(perturbations: Iterable[Perturbation]) -> str:

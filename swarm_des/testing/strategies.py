@@ -246,7 +246,10 @@ def fault_plans(
     from hypothesis import strategies as st
 
     graph, n = placement.graph, len(placement.positions)
-    later = st.floats(0.0, horizon)  # how long before the horizon: shrinks to 0 (later)
+    # Hypothesis shrinks a float towards 0 (or the simplest integer), not towards its
+    # lower bound: faults are drawn as offsets that shrink to the later, shorter end
+    later = st.floats(0.0, horizon)  # how long before the horizon
+    shortest = 0.01  # seconds: the shortest partition or burst
 
     @st.composite
     def build(draw: Any) -> FaultPlan:
@@ -268,15 +271,20 @@ def fault_plans(
                 st.sets(st.integers(0, n - 1), min_size=1, max_size=max(1, n - 1)), label="cut"
             )
             start = horizon - draw(later)
-            length = draw(st.floats(0.01, max_partition_length), label="partition length")
+            length = shortest + draw(
+                st.floats(0.0, max(max_partition_length - shortest, 0.0)), label="length"
+            )
             partitions.append(
                 Partition(robots=tuple(sorted(side)), start=start, end=start + length)
             )
         bursts = []
         for _ in range(draw(st.integers(0, max_bursts), label="bursts")):
             start = horizon - draw(later)
-            length = draw(st.floats(0.01, max_burst_length), label="burst length")
-            loss = draw(st.floats(*burst_loss), label="burst loss")
+            length = shortest + draw(
+                st.floats(0.0, max(max_burst_length - shortest, 0.0)), label="length"
+            )
+            lo, hi = burst_loss  # shrinks towards the lightest loss
+            loss = lo + draw(st.floats(0.0, hi - lo), label="burst loss")
             seed = draw(st.integers(0, 2**16), label="burst seed")
             bursts.append(LossBurst(start=start, end=start + length, loss=loss, seed=seed))
         return FaultPlan(tuple(crashes), tuple(partitions), tuple(bursts))
