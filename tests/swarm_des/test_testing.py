@@ -240,3 +240,17 @@ def test_check_messages_finds_a_broken_account():
     assert "copies" in check_messages(sim.counters) and "delivered" in check_messages(sim.counters)
     with pytest.raises(AssertionError, match="messages: copies"):
         check_counters(sim.counters)
+
+
+@pytest.mark.slow
+def test_the_readme_example_finds_the_broken_variant():
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Property testing", 1)[1]
+    code = re.findall(r"```python\n(.*?)```", section, re.S)[0]
+    scope = {"__name__": "readme_property_example"}
+    exec(compile(code, "README.md", "exec"), scope)
+    with pytest.raises(AssertionError, match=r"never committed(.|\n)*1 perturbed message copies"):
+        scope["test_every_robot_commits_one_decision"]()
