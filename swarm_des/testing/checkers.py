@@ -83,14 +83,23 @@ def check_agreement(commits: Commits, robots: Iterable[int]) -> str | None:
 
 
 def check_validity(commits: Commits, options: Mapping[int, Any]) -> str | None:
-    """Validity: every committed value is some robot's initial option (``options[i]``)."""
-    allowed = set(options.values())
+    """Validity: every committed value is some robot's option.
+
+    ``options[i]`` is robot ``i``'s option (its initial proposal), or a set of them (for
+    example every preference it held during the run, for protocols that average).
+    """
+    allowed: set[Any] = set()
+    for value in options.values():
+        if isinstance(value, set | frozenset | list | tuple):
+            allowed.update(value)
+        else:
+            allowed.add(value)
     bad = [(t, r, v) for r, cs in commits.items() for t, v in cs if v not in allowed]
     if not bad:
         return None
     t, r, v = min(bad)
     return (
-        f"validity: robot {r} committed {v!r} at t={t:.6f}, nobody's initial option "
+        f"validity: robot {r} committed {v!r} at t={t:.6f}, nobody's option "
         f"(options: {sorted(allowed, key=str)})"
     )
 

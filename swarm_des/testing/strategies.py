@@ -216,6 +216,7 @@ def fault_plans(
     placement: Placement,
     *,
     horizon: float,
+    min_crashes: int = 0,
     max_crashes: int = 1,
     crash_cut_vertices: bool = False,
     max_partitions: int = 1,
@@ -232,8 +233,9 @@ def fault_plans(
     horizon : float
         Faults happen in ``[0, horizon]``; each one shrinks towards ``horizon`` (later),
         durations towards their minimum (shorter) and counts towards 0 (fewer).
-    max_crashes : int
-        Crash-stop faults, each of a distinct robot.
+    min_crashes, max_crashes : int
+        Crash-stop faults, each of a distinct robot (fewer than ``min_crashes`` only if no
+        robot is left that may crash).
     crash_cut_vertices : bool
         Allow crashes of cut vertices. By default a robot is chosen only if it is not a cut
         vertex of the graph the earlier crashes left, so the live robots stay connected.
@@ -255,7 +257,7 @@ def fault_plans(
     def build(draw: Any) -> FaultPlan:
         crashes: list[Crash] = []
         live = nx.Graph(graph)
-        for _ in range(draw(st.integers(0, max_crashes), label="crashes")):
+        for _ in range(draw(st.integers(min_crashes, max_crashes), label="crashes")):
             if live.number_of_nodes() <= 1:
                 break
             cut = set() if crash_cut_vertices else set(nx.articulation_points(live))

@@ -3,6 +3,7 @@ project's property tests and the planted-bug tests (which run them on broken var
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -10,12 +11,11 @@ from typing import Any
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from protocols.consensus import ConsensusParams, ConsensusRobot
-from protocols.consensus_run import consensus_config
-from protocols.roles import RolesParams, RolesRobot
+from protocols.consensus.protocol import ConsensusParams, ConsensusRobot
+from protocols.roles.protocol import RolesParams, RolesRobot
 from swarm_des.config import RadioConfig
 from swarm_des.networks import Placement
-from swarm_des.schedule import ScheduleSource
+from swarm_des.schedule import ScheduleSource, load_schedule, save_schedule
 from swarm_des.simulation import Simulation
 from swarm_des.testing import (
     CommitWatch,
@@ -26,9 +26,16 @@ from swarm_des.testing import (
     check_termination,
     check_validity,
     commits_from_trace,
+    placements,
 )
 
 CAP = 200.0  # simulated seconds: the stated termination cap of the properties
+#: triangle grids up to 150 robots, geometric graphs up to 60, lines and loops up to 30
+NETWORKS = st.one_of(
+    placements(("trigrid",), max_size=150),
+    placements(("geometric",), max_size=60),
+    placements(("line", "loop"), max_size=30),
+)
 
 
 @dataclass
@@ -62,7 +69,7 @@ def consensus_outcome(
     """Run consensus on ``pl`` and check agreement, validity, integrity, termination by
     ``until``, no commit before agreement (at every commit) and the message accounting."""
     extra = {} if faults is None else {"faults": faults}
-    cfg = consensus_config(pl, radio=radio or RadioConfig(), **extra)
+    cfg = pl.swarm_config(awake=True, radio=radio or RadioConfig(), **extra)
 
     def value(sim: Simulation, i: int) -> int:
         p = sim.protocols[i]
@@ -84,12 +91,14 @@ def consensus_outcome(
     result = sim.run(until=until, stop_when=all_committed)
     live = _live(sim)
     commits = commits_from_trace(result.trace)
-    # a robot's option is its first argmax (its first "d<k>" state)
-    options: dict[int, int] = {}
+    # the robots average distributions, so a decision need not be anyone's first argmax;
+    # it must be an argmax some robot held (a "d<k>" state) before the first commit
+    first = min((t for cs in commits.values() for t, _ in cs), default=math.inf)
+    options: dict[int, set[int]] = {}
     for e in result.trace:
         label = str(e.get("state", ""))
-        if e.kind == "state" and label.startswith("d") and e.robot not in options:
-            options[e.robot] = int(label[1:])
+        if e.kind == "state" and label.startswith("d") and e.time <= first:
+            options.setdefault(e.robot, set()).add(int(label[1:]))
     checks = [
         check_agreement(commits, live),
         check_validity(commits, options),
@@ -116,7 +125,7 @@ def roles_outcome(
     """Run the role assignment and check one-to-one roles with consistent views, that every
     live robot knows it is final by ``until`` and at most once, and the message accounting."""
     extra = {} if faults is None else {"faults": faults}
-    cfg = consensus_config(pl, radio=radio or RadioConfig(), **extra)
+    cfg = pl.swarm_config(awake=True, radio=radio or RadioConfig(), **extra)
     sim = Simulation(
         cfg,
         lambda i: robot(params, None if preferences is None else preferences[i]),
@@ -202,3 +211,34 @@ def hunt(
     return Hunt(
         seen["first"], seen["n"], last.get("message"), last.get("source"), last.get("case", {})
     )
+
+
+def cases() -> dict[str, Any]:
+    """The strategies of the planted-bug searches: a placement, a seed, the schedule's data."""
+    return {"pl": placements(max_size=12), "seed": st.integers(0, 1000), "data": st.data()}
+
+
+def found_and_shrunk(
+    name: str,
+    prop: Callable[..., tuple[Outcome, Any, dict[str, Any]]],
+    expected: str,
+    replay: Callable[[Hunt, Any], Outcome],
+    folder: Any,
+) -> Hunt:
+    """Search for the planted bug ``name``; assert it is found within 200 examples, shrunk
+    to at most 10 perturbed copies on at most 10 robots, and that its schedule, saved to a
+    file, replays (``replay(hunt, path)``) to the same failure. Prints the figures."""
+    h = hunt(prop, cases(), max_examples=200)
+    assert h.examples_to_first_failure is not None, f"{name}: not found in 200 examples"
+    assert expected in h.message, h.message
+    print(  # shown with -s: the figures of the issue's closing note
+        f"\n[{name}] first failure at example {h.examples_to_first_failure}; {h.examples} "
+        f"examples in all; shrunk to {len(h.case['pl'].positions)} robots, seed "
+        f"{h.case['seed']}\n{h.message}\n{h.schedule.format()}"
+    )
+    schedule = h.schedule.schedule()
+    assert len(schedule) <= 10 and len(h.case["pl"].positions) <= 10
+    path = save_schedule(folder / f"{name}.json", schedule)
+    assert load_schedule(path).format() == h.schedule.format()
+    assert replay(h, path).message == h.message
+    return h

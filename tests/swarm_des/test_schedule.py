@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from protocols.gossip import EchoMax
+from protocols.gossip.protocol import EchoMax
 from swarm_des.config import RadioConfig
 from swarm_des.errors import ConfigError
 from swarm_des.schedule import (
@@ -26,7 +26,7 @@ PL = make_placement("trigrid", 12, 3)
 
 
 def _sim(radio=None, **kw):
-    cfg = PL.swarm_config(dormant=(0.0, 0.0), radio=radio or RadioConfig())
+    cfg = PL.swarm_config(awake=True, radio=radio or RadioConfig())
     return Simulation(cfg, lambda i: EchoMax(), seed=1, positions=PL.positions, **kw)
 
 
@@ -138,13 +138,13 @@ def test_the_printed_schedule_is_in_time_order():
 def test_replay_schedule_command_runs_the_file(tmp_path, capsys):
     src = EveryNth(3, "lose")
     first = _sim(schedule=src).run(until=30.0)
-    cfg = PL.swarm_config(dormant=(0.0, 0.0))
+    cfg = PL.swarm_config(awake=True)
     run = {
         "config": cfg.to_dict(),
         "seed": 1,
         "positions": PL.positions.tolist(),
         "until": 30.0,
-        "protocol": "protocols.gossip:EchoMax",
+        "protocol": "protocols.gossip.protocol:EchoMax",
     }
     path = save_schedule(tmp_path / "s.json", Schedule(tuple(src.applied), run))
     _, result, failure = replay(load_schedule(path), path)
@@ -156,8 +156,10 @@ def test_replay_schedule_command_runs_the_file(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     assert summary["digest"] == first.digest() and summary["perturbed"] == len(src.applied)
     # a run table that cannot build the robots is one clear error
-    broken = Schedule((), {**run, "protocol": "protocols.gossip:Nope"})
-    with pytest.raises(ConfigError, match=r"run.protocol: cannot load 'protocols.gossip:Nope'"):
+    broken = Schedule((), {**run, "protocol": "protocols.gossip.protocol:Nope"})
+    with pytest.raises(
+        ConfigError, match=r"run.protocol: cannot load 'protocols.gossip.protocol:Nope'"
+    ):
         replay(broken, path)
     with pytest.raises(ConfigError, match="run.config: missing"):
         replay(Schedule(), path)

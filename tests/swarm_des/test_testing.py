@@ -57,9 +57,7 @@ def test_fake_context_records_what_a_protocol_does():
 def test_placements_are_connected_range_graphs_within_bounds(pl):
     n = len(pl.positions)
     assert 2 <= n <= 25 and nx.is_connected(pl.graph) and nx.diameter(pl.graph) <= 6
-    sim = Simulation(
-        pl.swarm_config(dormant=(0.0, 0.0)), lambda i: GossipMax(), positions=pl.positions
-    )
+    sim = Simulation(pl.swarm_config(awake=True), lambda i: GossipMax(), positions=pl.positions)
     assert set(map(frozenset, sim.graph.range_graph(0.0).edges)) == set(
         map(frozenset, pl.graph.edges)
     )
@@ -94,7 +92,7 @@ def test_fault_plans_crash_only_non_cut_robots_and_heal(data):
         assert 0.0 <= p.start <= 5.0 < p.end + 5.0 and p.end - p.start <= 2.0 + 1e-9
     for b in plan.bursts:
         assert 0.0 <= b.start < b.end <= 6.0
-    cfg = pl.swarm_config(dormant=(0.0, 0.0), faults=plan.faults)
+    cfg = pl.swarm_config(awake=True, faults=plan.faults)
     sim = Simulation(cfg, lambda i: GossipMax(), positions=pl.positions, schedule=plan.source())
     sim.run(until=3.0)
     assert check_messages(sim.counters) is None
@@ -140,7 +138,7 @@ def test_hypothesis_schedule_perturbs_at_most_its_budget_of_the_named_kinds(data
     pl = make_placement("trigrid", 8, 2)
     src = HypothesisSchedule(data, max_perturbations=4, max_gap=30, kinds=("Data",))
     sim = Simulation(
-        pl.swarm_config(dormant=(0.0, 0.0)),
+        pl.swarm_config(awake=True),
         lambda i: EchoMax(),
         positions=pl.positions,
         schedule=src,
@@ -151,7 +149,7 @@ def test_hypothesis_schedule_perturbs_at_most_its_budget_of_the_named_kinds(data
     assert check_messages(sim.counters) is None
     # what was applied replays to the same run
     again = Simulation(
-        pl.swarm_config(dormant=(0.0, 0.0)),
+        pl.swarm_config(awake=True),
         lambda i: EchoMax(),
         positions=pl.positions,
         schedule=src.schedule(),
@@ -169,7 +167,7 @@ def test_a_failing_schedule_shrinks_to_the_copy_that_matters():
     def prop(data):
         src = HypothesisSchedule(data, max_gap=5, actions=("delay", "lose"))
         pl = make_placement("line", 3)
-        cfg = pl.swarm_config(dormant=(0.0, 0.0))
+        cfg = pl.swarm_config(awake=True)
         sim = Simulation(
             cfg, lambda i: GossipMax(), positions=pl.positions, schedule=src, message_log=True
         )
@@ -192,7 +190,7 @@ def test_checkers_name_robots_and_times():
     with pytest.raises(AssertionError, match=r"7 by robot 2 \(t=9.000000\)"):
         require(check_agreement(commits, [0, 1, 2]))
     assert check_validity(commits, {0: 2, 1: 3, 2: 7}) is None
-    assert "robot 2 committed 7 at t=9.000000, nobody's initial option" in check_validity(
+    assert "robot 2 committed 7 at t=9.000000, nobody's option" in check_validity(
         commits, {0: 2, 1: 3}
     )
     assert "robots 1 committed more than once (robot 1: 2 at t=1.500000, 3 at t=2.500000)" in (
@@ -218,7 +216,7 @@ def test_commit_watch_checks_at_every_commit_event():
     pl = make_placement("line", 3)
     watch = CommitWatch(lambda sim, i: sim.protocols[i].best, pl.graph)
     sim = Simulation(
-        pl.swarm_config(dormant=(0.0, 0.0)),
+        pl.swarm_config(awake=True),
         lambda i: Early(),
         positions=pl.positions,
         observers=(watch,),

@@ -16,16 +16,18 @@ from protocols.consensus.run import _entropy_sum, run_consensus_sim
 from protocols.oracles.lockstep import legacy_rng
 from swarm_des.config import RadioConfig
 from swarm_des.networks import (
-    generate_network,
     load_network,
-    place_graph,
     place_network,
-    random_geometric_network,
 )
-from swarm_des.testing import FakeContext, latency_specs
+from swarm_des.testing import (
+    FakeContext,
+    HypothesisSchedule,
+    fault_plans,
+    placements,
+    radio_configs,
+)
 from swarm_des.world import Neighbour
-
-CAP = 200.0  # simulated seconds: the stated termination cap of the properties
+from tests.protocols.kit_props import CAP, NETWORKS, consensus_outcome
 
 
 def _check(summary: dict, robots: int) -> None:
@@ -38,34 +40,30 @@ def _check(summary: dict, robots: int) -> None:
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    size=st.integers(4, 80),
+    data=st.data(),
     seed=st.integers(0, 2**16),
     d=st.integers(2, 8),
-    pick=st.floats(0.0, 1.0, exclude_max=True),
-    crash_at=st.floats(0.0, 2.0),
     loss=st.floats(0.0, 0.2),
 )
-def test_property_a_crash_anywhere_still_ends_in_one_decision(size, seed, d, pick, crash_at, loss):
+def test_property_a_crash_anywhere_still_ends_in_one_decision(data, seed, d, loss):
     # one robot that is not a cut vertex (any robot, the first root included) crashes at
-    # any time: every other robot still commits one decision, never early
-    import networkx as nx
-
-    from swarm_des.config import Crash, FaultConfig
-
-    net = generate_network(size, seed)
-    pl = place_network(net)
-    safe = sorted(set(pl.graph) - set(nx.articulation_points(pl.graph)))
-    victim = safe[int(pick * len(safe))]
-    faults = FaultConfig(crashes=(Crash(robot=victim, time=crash_at),))
-    cfg = pl.swarm_config(awake=True, radio=RadioConfig(loss=loss), faults=faults)
-    summary, *_ = run_consensus_sim(
-        pl, ConsensusParams(decisions=d), seed=seed, config=cfg, until=CAP
+    # any time, and Hypothesis perturbs some copies: every other robot still commits one
+    # decision, never early (the kit's checkers, at every commit event)
+    pl = data.draw(placements(("trigrid",), min_size=4, max_size=80), label="network")
+    plan = data.draw(
+        fault_plans(pl, horizon=2.0, min_crashes=1, max_partitions=0, max_bursts=0),
+        label="faults",
     )
-    if summary["crashed"] == 0:  # everyone committed before the crash time
-        _check(summary, size)
-        return
-    assert summary["agreement"] and not summary["early_commit"], summary
-    assert summary["commit_time"] < CAP
+    out = consensus_outcome(
+        pl,
+        seed=seed,
+        params=ConsensusParams(decisions=d),
+        radio=RadioConfig(loss=loss),
+        faults=plan.faults,
+        schedule=HypothesisSchedule(data),
+        until=CAP,
+    )
+    assert out.message is None, out.message
 
 
 @pytest.mark.parametrize("d", [2, 10, 30])
@@ -88,27 +86,24 @@ def test_same_seed_same_trace_and_different_seeds_differ():
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    size=st.integers(2, 150),
-    geometric=st.booleans(),
+    pl=NETWORKS,
     seed=st.integers(0, 2**16),
     d=st.integers(2, 12),
-    latency=latency_specs(),
-    loss=st.floats(0.0, 0.3),
-    duplication=st.floats(0.0, 0.2),
+    radio=radio_configs(duplications=(0.0, 0.1, 0.2)),
+    data=st.data(),
 )
-def test_property_every_robot_commits_the_same_decision(
-    size, geometric, seed, d, latency, loss, duplication
-):
-    if geometric:
-        pl = place_graph(random_geometric_network(min(size, 60), seed))
-    else:
-        pl = place_network(generate_network(size, seed))
-    radio = RadioConfig(latency=latency, loss=loss, duplication=duplication)
-    cfg = pl.swarm_config(awake=True, radio=radio)
-    summary, *_ = run_consensus_sim(
-        pl, ConsensusParams(decisions=d), seed=seed, config=cfg, until=CAP
+def test_property_every_robot_commits_the_same_decision(pl, seed, d, radio, data):
+    # agreement, validity, integrity, termination by CAP, no commit before agreement and
+    # the message accounting, on any connected network, radio and perturbed schedule
+    out = consensus_outcome(
+        pl,
+        seed=seed,
+        params=ConsensusParams(decisions=d),
+        radio=radio,
+        schedule=HypothesisSchedule(data),
+        until=CAP,
     )
-    _check(summary, len(pl.positions))
+    assert out.message is None, out.message
 
 
 def test_survives_heavy_loss_and_duplication():

@@ -8,7 +8,21 @@ from protocols.blocks.reliable import Ack, Data
 from protocols.gossip.protocol import Done, EchoMax, GossipMax, Wave
 from swarm_des.config import RadioConfig, SwarmConfig
 from swarm_des.simulation import Simulation
-from swarm_des.testing import FakeContext, radio_configs
+from swarm_des.testing import (
+    ChainSource,
+    FakeContext,
+    HypothesisSchedule,
+    check_agreement,
+    check_integrity,
+    check_messages,
+    check_termination,
+    check_validity,
+    commits_from_trace,
+    fault_plans,
+    placements,
+    require,
+    swarm_configs,
+)
 from swarm_des.world import Neighbour
 
 
@@ -50,26 +64,46 @@ def component_answers_ok(sim, graph):
 
 @settings(max_examples=20, deadline=None)
 @given(
-    n=st.integers(2, 60),
+    cfg=swarm_configs(max_robots=60).map(lambda c: c.replace(arena=(3.0, 3.0), dormant=(0.0, 0.5))),
     seed=st.integers(0, 2**20),
-    radio=radio_configs(losses=(0.0, 0.1, 0.3), duplications=(0.0, 0.2)),
+    data=st.data(),
 )
-def test_echo_terminates_with_component_max_under_faults(n, seed, radio):
-    cfg = SwarmConfig(
-        robots=n,
-        arena=(3.0, 3.0),
-        dormant=(0.0, 0.5),
-        radio=radio,
-    )
-    sim = Simulation(cfg, lambda i: EchoMax(), seed=seed)
+def test_echo_terminates_with_component_max_under_faults(cfg, seed, data):
+    # robots placed at random (components of any shape), any radio, perturbed copies
+    sim = Simulation(cfg, lambda i: EchoMax(), seed=seed, schedule=HypothesisSchedule(data))
     graph = sim.graph.range_graph(0.0)
     result = sim.run(until=120.0)
     assert result.stop_reason == "quiescent"  # every robot detected the end and stopped
     assert all(p.done for p in sim.protocols)
     assert component_answers_ok(sim, graph)
-    # nobody is done before its component's maximum has been told to it
-    done_times = {e.robot: e.time for e in result.trace if e.kind == "done"}
-    assert len(done_times) == n
+    done = commits_from_trace(result.trace, kind="done", field="leader")
+    require(
+        check_integrity(done),
+        check_termination(done, range(cfg.robots), by=120.0, verb="knew the leader"),
+        check_messages(sim.counters),
+    )
+
+
+@settings(max_examples=20, deadline=None)
+@given(pl=placements(max_size=40), seed=st.integers(0, 2**20), data=st.data())
+def test_echo_elects_the_max_through_partitions_and_loss_bursts(pl, seed, data):
+    # a connected network, partitions that heal and bursts of loss (the kit's fault plans)
+    # and perturbed copies: the reliable links carry the election through all of them
+    plan = data.draw(fault_plans(pl, horizon=3.0, max_crashes=0, max_partitions=2, max_bursts=2))
+    cfg = pl.swarm_config(awake=True, faults=plan.faults)
+    source = ChainSource([plan.source(), HypothesisSchedule(data)])
+    sim = Simulation(cfg, lambda i: EchoMax(), seed=seed, positions=pl.positions, schedule=source)
+    result = sim.run(until=120.0)
+    n = len(pl.positions)
+    done = commits_from_trace(result.trace, kind="done", field="leader")
+    require(
+        check_agreement(done, range(n)),
+        check_validity(done, {n - 1: n - 1}),  # the leader is the largest id
+        check_integrity(done),
+        check_termination(done, range(n), by=120.0, verb="knew the leader"),
+        check_messages(sim.counters),
+    )
+    assert result.stop_reason == "quiescent"
 
 
 def test_moving_gossip_reaches_everyone():

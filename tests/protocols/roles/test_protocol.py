@@ -11,13 +11,11 @@ from protocols.roles.protocol import RolesParams
 from protocols.roles.run import run_roles_sim
 from swarm_des.config import RadioConfig
 from swarm_des.networks import (
-    generate_network,
     load_network,
-    place_graph,
     place_network,
-    random_geometric_network,
 )
-from swarm_des.testing import latency_specs
+from swarm_des.testing import HypothesisSchedule, radio_configs
+from tests.protocols.kit_props import NETWORKS, roles_outcome
 
 CAP = 200.0
 
@@ -78,23 +76,23 @@ def test_same_seed_same_trace(pl30):
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    size=st.integers(2, 150),
-    geometric=st.booleans(),
+    pl=NETWORKS,
     seed=st.integers(0, 2**16),
-    latency=latency_specs(),
-    loss=st.floats(0.0, 0.3),
-    duplication=st.floats(0.0, 0.2),
+    radio=radio_configs(duplications=(0.0, 0.1, 0.2)),
+    data=st.data(),
 )
-def test_property_roles_end_in_a_bijection(size, geometric, seed, latency, loss, duplication):
-    if geometric:
-        pl = place_graph(random_geometric_network(min(size, 60), seed))
-    else:
-        pl = place_network(generate_network(size, seed))
-    radio = RadioConfig(latency=latency, loss=loss, duplication=duplication)
-    summary, *_ = run_roles_sim(
-        pl, RolesParams(), seed=seed, config=pl.swarm_config(awake=True, radio=radio), until=CAP
+def test_property_roles_end_in_a_bijection(pl, seed, radio, data):
+    # one-to-one roles, consistent views, every robot final by CAP, once, and the message
+    # accounting, on any connected network, radio and perturbed schedule
+    out = roles_outcome(
+        pl,
+        seed=seed,
+        params=RolesParams(),
+        radio=radio,
+        schedule=HypothesisSchedule(data),
+        until=CAP,
     )
-    _ok(summary)
+    assert out.message is None, out.message
 
 
 def test_partition_delays_but_never_breaks_the_bijection(pl30):
