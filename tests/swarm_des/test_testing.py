@@ -2,7 +2,7 @@
 
 import networkx as nx
 import pytest
-from hypothesis import find, given, settings
+from hypothesis import Phase, find, given, settings
 from hypothesis import strategies as st
 from hypothesis.errors import NoSuchExample
 
@@ -249,6 +249,14 @@ def test_the_readme_example_finds_the_broken_variant():
     section = readme.split("## Property testing", 1)[1]
     code = re.findall(r"```python\n(.*?)```", section, re.S)[0]
     scope = {"__name__": "readme_property_example"}
-    exec(compile(code, "README.md", "exec"), scope)
+    # the example's settings inherit the profile loaded when it is defined: this one skips
+    # Hypothesis' explain phase, which reruns the shrunk case many times (5x the search)
+    settings.register_profile("readme-example", phases=(Phase.generate, Phase.shrink))
+    previous = getattr(settings, "_current_profile", None) or "default"
+    settings.load_profile("readme-example")
+    try:
+        exec(compile(code, "README.md", "exec"), scope)
+    finally:
+        settings.load_profile(previous)
     with pytest.raises(AssertionError, match=r"never committed(.|\n)*1 perturbed message copies"):
         scope["test_every_robot_commits_one_decision"]()
