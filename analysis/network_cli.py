@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import networkx as nx
@@ -12,7 +13,12 @@ import networkx as nx
 from analysis.topology import topology_stats
 from swarm_des.errors import ConfigError
 from swarm_des.graph_files import is_graph_file, read_graph_file
-from swarm_des.networks import generate_network, load_network, write_network
+from swarm_des.networks import (
+    check_network_path,
+    generate_network,
+    load_network,
+    write_network,
+)
 from swarm_des.rundata import load_run
 from swarm_des.scenario import Command
 
@@ -56,9 +62,12 @@ class NetworkCommand(Command):
         if args.action == "generate":
             if args.seed < 0:
                 raise ConfigError(f"--seed: must be >= 0; got {args.seed}")
-            net = generate_network(args.size, seed=args.seed)
-            write_network(net, args.output)
-            print(f"wrote {args.output} ({net.size} nodes, {len(net.edges())} edges)")
+            if args.size < 1:
+                raise ConfigError(f"--size: must be >= 1; got {args.size}")
+            output = check_network_path(args.output, args.size)  # before the work
+            net = generate_network(args.size, seed=args.seed, progress=_report)
+            write_network(net, output)
+            print(f"wrote {output} ({net.size} nodes, {len(net.edges())} edges)")
             return 0
         graph = _graph(args)
         if args.action == "stats":
@@ -76,8 +85,14 @@ class NetworkCommand(Command):
         size = graph.number_of_nodes()
         if not 0 <= args.source < size:
             raise ConfigError(f"--source: must be a node 0..{size - 1}; got {args.source}")
+        _check_picture_path(args.output)
         ax = plot_network(graph, color_by="gradient", source=args.source, labels=args.labels)
-        save_figure(ax, str(args.output))
+        try:
+            save_figure(ax, str(args.output))
+        except OSError as exc:
+            raise ConfigError(f"-o {args.output}: cannot write: {exc.strerror or exc}") from None
+        except ValueError as exc:  # matplotlib: "Format 'xyz' is not supported (...)"
+            raise ConfigError(f"-o {args.output}: {exc}") from None
         print(f"wrote {args.output}")
         return 0
 
@@ -103,6 +118,18 @@ def _graph(args: argparse.Namespace) -> nx.Graph:
     if is_graph_file(spec):
         return read_graph_file(spec)
     return load_network(args.network).to_graph()
+
+
+def _report(placed: int, size: int) -> None:
+    """Progress of a large network on stderr (small ones finish before the first call)."""
+    end = "\n" if placed == size else "\r"
+    print(f"[swarm-des] {placed} of {size} nodes", end=end, file=sys.stderr, flush=True)
+
+
+def _check_picture_path(path: Path) -> None:
+    """Refuse a missing folder before drawing (the format is checked by matplotlib)."""
+    if not path.parent.is_dir():
+        raise ConfigError(f"-o {path}: folder {path.parent} does not exist")
 
 
 def _jsonable(record: dict) -> dict:

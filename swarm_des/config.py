@@ -10,6 +10,7 @@ Records are immutable; derive a changed copy with :meth:`SwarmConfig.replace`.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import os
 import tomllib
@@ -34,7 +35,11 @@ __all__ = [
     "Partition",
     "RadioConfig",
     "SwarmConfig",
+    "count_flag",
     "load_toml",
+    "parse_crash",
+    "parse_partition",
+    "positive_flag",
     "save_toml",
 ]
 
@@ -247,16 +252,17 @@ class SwarmConfig:
         """Build a config from a mapping as read from TOML, rejecting unknown keys."""
         data = dict(data)
         _reject_unknown(cls, data, source, "swarm")
-        radio = data.pop("radio", {})
-        faults = dict(data.pop("faults", {}))
+        radio = _table(data.pop("radio", {}), source, "radio")
+        faults = dict(_table(data.pop("faults", {}), source, "faults"))
         _reject_unknown(RadioConfig, radio, source, "radio")
         _reject_unknown(FaultConfig, faults, source, "faults")
         faults["partitions"] = tuple(
             Partition(**_known(Partition, p, source, "partitions"))
-            for p in faults.get("partitions", ())
+            for p in _tables(faults.get("partitions", ()), source, "faults.partitions")
         )
         faults["crashes"] = tuple(
-            Crash(**_known(Crash, c, source, "crashes")) for c in faults.get("crashes", ())
+            Crash(**_known(Crash, c, source, "crashes"))
+            for c in _tables(faults.get("crashes", ()), source, "faults.crashes")
         )
         for key in ("arena", "dormant"):
             if key in data and isinstance(data[key], list):
@@ -272,6 +278,23 @@ def _plain(value: Any) -> Any:
     if isinstance(value, tuple | list):
         return [_plain(v) for v in value]
     return value
+
+
+def _table(value: Any, source: str, name: str) -> Mapping[str, Any]:
+    """``value`` if it is a table; a TOML scalar there (``radio = 5``) is refused by name."""
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{source}: [swarm] {name}: must be a table; got {value!r}")
+    return value
+
+
+def _tables(value: Any, source: str, name: str) -> list[Mapping[str, Any]]:
+    """``value`` if it is a list of tables (``[[swarm.faults.crashes]]``), else refused."""
+    if not isinstance(value, list | tuple) or not all(isinstance(v, Mapping) for v in value):
+        raise ConfigError(
+            f"{source}: [swarm] {name}: must be a list of tables "
+            f"([[swarm.{name}]] entries); got {value!r}"
+        )
+    return list(value)
 
 
 def _known(kind: type, data: Mapping[str, Any], source: str, table: str) -> dict[str, Any]:
@@ -361,3 +384,92 @@ def load_toml(
         raise ConfigError(msg if msg.startswith(str(p)) else f"{p}: {msg}") from None
     except TypeError as exc:
         raise ConfigError(f"{p}: {exc}") from None
+
+
+# -- flag values ----------------------------------------------------------------------
+# Parsers of flag text. Each error says which part is out of range, not only the format.
+
+
+def parse_crash(text: str) -> Crash:
+    """Parse ``ROBOT@TIME`` (``--crash 3@1.5``) into a :class:`Crash`.
+
+    Raises
+    ------
+    ConfigError
+        Naming the flag, what is wrong (format, id, time) and the text.
+    """
+    robot, sep, time = text.partition("@")
+    if not sep:
+        raise ConfigError(f"--crash: must be ROBOT@TIME, e.g. 3@1.5; got {text!r}")
+    rid = _flag_int("--crash", "ROBOT", robot, text)
+    t = _flag_float("--crash", "TIME", time, text)
+    if rid < 0:
+        raise ConfigError(f"--crash: ROBOT must be an id >= 0; got {text!r}")
+    if not math.isfinite(t) or t < 0:
+        raise ConfigError(f"--crash: TIME must be a finite time >= 0 (seconds); got {text!r}")
+    return Crash(robot=rid, time=t)
+
+
+def parse_partition(text: str) -> Partition:
+    """Parse ``IDS@START:END`` (``--partition 0,1,2@1:3``) into a :class:`Partition`.
+
+    Raises
+    ------
+    ConfigError
+        Naming the flag, what is wrong (format, ids, window) and the text.
+    """
+    ids, sep, window = text.partition("@")
+    start, sep2, end = window.partition(":")
+    if not (sep and sep2):
+        raise ConfigError(f"--partition: must be IDS@START:END, e.g. 0,1,2@1:3; got {text!r}")
+    robots = tuple(_flag_int("--partition", "IDS", x, text) for x in ids.split(","))
+    if min(robots) < 0:
+        raise ConfigError(f"--partition: IDS must be robot ids >= 0; got {text!r}")
+    t0 = _flag_float("--partition", "START", start, text)
+    t1 = _flag_float("--partition", "END", end, text)
+    if not (math.isfinite(t0) and t0 >= 0):
+        raise ConfigError(f"--partition: START must be a finite time >= 0; got {text!r}")
+    if not (math.isfinite(t1) and t1 > t0):
+        raise ConfigError(
+            f"--partition: END must be a finite time after START ({t0:g}); got {text!r}"
+        )
+    return Partition(robots=robots, start=t0, end=t1)
+
+
+def _flag_int(flag: str, part: str, value: str, text: str) -> int:
+    try:
+        return int(value)
+    except ValueError:
+        raise ConfigError(f"{flag}: {part} must be an integer; got {text!r}") from None
+
+
+def _flag_float(flag: str, part: str, value: str, text: str) -> float:
+    try:
+        return float(value)
+    except ValueError:
+        raise ConfigError(f"{flag}: {part} must be a number; got {text!r}") from None
+
+
+def count_flag(text: str) -> int:
+    """Argparse type of a count such as ``--robots``: an integer >= 1.
+
+    Checked while parsing, so a scenario never sizes an arena from ``--robots -5``.
+    """
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1; got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1; got {text!r}")
+    return value
+
+
+def positive_flag(text: str) -> float:
+    """Argparse type of a finite number > 0 (``--degree``, ``--rto``)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0; got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0; got {text!r}")
+    return value

@@ -20,6 +20,7 @@ import numpy as np
 __all__ = ["LatencyModel", "parse_latency"]
 
 _ARITY = {"const": 1, "uniform": 2, "exp": 1, "lognormal": 2}
+_LOG_MAX = math.log(1e300)  # exp() of more than this is too close to float overflow
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,6 +44,16 @@ class LatencyModel:
         if self.kind in ("const", "uniform"):
             return self.params[0]
         return 0.0
+
+    @property
+    def median(self) -> float:
+        """Typical latency: half the copies take longer (``inf`` if it overflows a float)."""
+        p = self.params
+        if self.kind == "exp":
+            return p[0] * math.log(2.0)
+        if self.kind == "lognormal":
+            return math.exp(p[0]) if p[0] < _LOG_MAX else math.inf
+        return self.mean  # const and uniform are symmetric: the median is the mean
 
     @property
     def mean(self) -> float:
@@ -106,4 +117,10 @@ def parse_latency(spec: str) -> LatencyModel:
         raise ValueError(f"exp mean must be > 0; got {spec!r}")
     if kind == "lognormal" and not params[1] >= 0:
         raise ValueError(f"lognormal sigma must be >= 0; got {spec!r}")
+    if kind == "lognormal" and not params[0] + 6 * params[1] < _LOG_MAX:
+        # such draws overflow to inf: copies would be scheduled for "never", silently
+        raise ValueError(
+            f"lognormal latency exp(mu + 6 sigma) overflows a float, so copies would never "
+            f"arrive; got {spec!r}"
+        )
     return LatencyModel(kind, params)

@@ -22,8 +22,10 @@ Examples
 from __future__ import annotations
 
 import math
+import os
 import re
-from collections.abc import Iterable
+import tempfile
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -33,6 +35,7 @@ import networkx as nx
 import numpy as np
 
 from swarm_des.errors import ConfigError, DataFileError
+from swarm_des.resources import BYTES_PER_NODE, check_memory
 
 if TYPE_CHECKING:  # the kernel's config is only needed to build a config on request
     from swarm_des.config import SwarmConfig
@@ -129,7 +132,11 @@ def _as_generator(seed: int | np.random.Generator) -> np.random.Generator:
 
 
 def generate_network(
-    size: int, seed: int | np.random.Generator, *, name: str = ""
+    size: int,
+    seed: int | np.random.Generator,
+    *,
+    name: str = "",
+    progress: Callable[[int, int], None] | None = None,
 ) -> TrigridNetwork:
     """Grow a random connected network by the reference's Eden-type rule.
 
@@ -145,6 +152,9 @@ def generate_network(
         Seed of the only random stream used.
     name : str, optional
         Name to attach to the result.
+    progress : callable, optional
+        ``progress(placed, size)``, called after every 2**18 nodes (large sizes take
+        minutes: about 20 us per node).
 
     Returns
     -------
@@ -157,18 +167,23 @@ def generate_network(
     """
     if not isinstance(size, int) or isinstance(size, bool) or size < 1:
         raise ConfigError(f"size: must be an integer >= 1, got {size!r}")
+    check_memory("size", size, BYTES_PER_NODE)
     rng = _as_generator(seed)
     placed: list[Cell] = [(0, 0)]
     seen: set[Cell] = {(0, 0)}
     frontier: list[Cell] = list(grid_neighbours((0, 0)))
     seen.update(frontier)
-    for _ in range(size - 1):
-        cell = frontier.pop(int(rng.integers(len(frontier))))
-        placed.append(cell)
-        for q in grid_neighbours(cell):
-            if q not in seen:  # membership test only; order comes from the lists
-                seen.add(q)
-                frontier.append(q)
+    chunk = 1 << 18  # progress between chunks keeps the per-node loop as it was
+    for done in range(0, size - 1, chunk):
+        for _ in range(min(chunk, size - 1 - done)):
+            cell = frontier.pop(int(rng.integers(len(frontier))))
+            placed.append(cell)
+            for q in grid_neighbours(cell):
+                if q not in seen:  # membership test only; order comes from the lists
+                    seen.add(q)
+                    frontier.append(q)
+        if progress is not None:
+            progress(len(placed), size)
     return TrigridNetwork(tuple(placed), name)
 
 
@@ -270,12 +285,62 @@ def format_network(net: TrigridNetwork) -> str:
     return "".join(f"{x} {y}\n" for x, y in net.cells)
 
 
-def write_network(net: TrigridNetwork, path: str | Path) -> Path:
-    """Write ``net`` to ``path`` atomically (temporary file, then rename)."""
+def check_network_path(path: str | Path, size: int) -> Path:
+    """Where a ``size``-node network given ``path`` goes; refuse what cannot work.
+
+    Checked before a network is grown, so a bad destination costs nothing. An existing
+    folder gets the next free ``<size>-<k>.txt`` in it. A file name of the form
+    ``<N>-<k>`` must say ``size``, because :func:`read_network` rejects any other.
+
+    Raises
+    ------
+    DataFileError
+        For a missing parent folder, a parent that is not a folder, or a name whose N is
+        not ``size``.
+    """
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(format_network(net), encoding="ascii")
-    tmp.replace(path)
+    if path.is_dir():
+        return next_free_path(path, size)
+    parent = path.parent
+    if not parent.is_dir():
+        why = "does not exist" if not parent.exists() else "is not a folder"
+        raise DataFileError(f"{path}: cannot write network: folder {parent} {why}")
+    expected = _expected_size(path)
+    if expected is not None and expected != size:
+        raise DataFileError(
+            f"{path}: name says {expected} nodes but the network has {size}; "
+            f"name it {size}-<k>.txt (read_network checks the name)"
+        )
+    return path
+
+
+def write_network(net: TrigridNetwork, path: str | Path) -> Path:
+    """Write ``net`` to ``path`` atomically (temporary file beside it, then rename).
+
+    Raises
+    ------
+    DataFileError
+        If the file cannot be written (the message names path and reason); no temporary
+        file is left behind.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise DataFileError(f"{path}: cannot write network: it is a folder")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise DataFileError(f"{path}: cannot write network: {exc.strerror}") from None
+    try:
+        os.fchmod(fd, 0o644)
+        with os.fdopen(fd, "w", encoding="ascii") as fh:
+            fh.write(format_network(net))
+        os.replace(tmp, path)
+    except OSError as exc:
+        os.unlink(tmp)
+        raise DataFileError(f"{path}: cannot write network: {exc.strerror}") from None
+    except BaseException:
+        os.unlink(tmp)
+        raise
     return path
 
 

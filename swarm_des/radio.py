@@ -23,7 +23,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from swarm_des.errors import ProtocolError
 from swarm_des.events import ScheduledEvent
+from swarm_des.guards import immutable_message_type
 from swarm_des.latency import parse_latency
 from swarm_des.rng import BufferedUniform
 from swarm_des.schedule import CopyInfo
@@ -158,7 +160,7 @@ class Radio:
         """Send ``msg`` to every robot within range of ``sender``; return the copy count."""
         now = self.env.now
         found = self.world.within(sender, now, self.range)
-        kind = self._count_send(msg, len(found))
+        kind = self._count_send(msg, len(found), sender)
         send = _Send(self._new_id(), kind, sender, msg, now)
         if self._faultless:  # the common case, kept free of per-copy fault checks
             self.counters.in_flight += len(found)
@@ -174,7 +176,7 @@ class Radio:
     def unicast(self, sender: int, receiver: int, msg: Any) -> bool:
         """Send ``msg`` to ``receiver``; return whether it was in range at send time."""
         now = self.env.now
-        kind = self._count_send(msg, 1)
+        kind = self._count_send(msg, 1, sender)
         send = _Send(self._new_id(), kind, sender, msg, now)
         sx, sy = self.world.position(sender, now)
         rx, ry = self.world.position(receiver, now)
@@ -189,16 +191,30 @@ class Radio:
         self._next_id += 1
         return self._next_id - 1
 
-    def _count_send(self, msg: Any, copies: int) -> dict[str, int]:
+    def _count_send(self, msg: Any, copies: int, sender: int) -> dict[str, int]:
         c = self.counters
         kind = self._kinds.get(type(msg))
-        if kind is None:
+        if kind is None:  # a class's first send: judge it once, off the hot path
+            self._check_kind(type(msg), sender)
             kind = self._kinds[type(msg)] = c.kind(type(msg).__name__)
         c.sent += 1
         kind["sent"] += 1
         c.copies += copies
         kind["copies"] += copies
         return kind
+
+    def _check_kind(self, kind: type, sender: int) -> None:
+        """Refuse a mutable message class: all receivers of a send share one object."""
+        if not immutable_message_type(kind):
+            now = self.env.now
+            raise ProtocolError(
+                f"robot {sender} at t={now:.6g}: send: a {kind.__name__} message is mutable, "
+                "and every receiver gets the same object; use a frozen dataclass, a "
+                "NamedTuple or a tuple",
+                sender,
+                now,
+                "send",
+            )
 
     def _copy(self, send: _Send, receiver: int) -> None:
         if self._faultless:

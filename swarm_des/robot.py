@@ -13,14 +13,16 @@ Protocols are duck-typed: any object with some of ``on_init``, ``on_start``, ``o
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 from simpy.events import Timeout
 
 from swarm_des.errors import ProtocolError
 from swarm_des.events import ScheduledEvent
+from swarm_des.guards import trace_value
 from swarm_des.world import Neighbour, Wall
 
 if TYPE_CHECKING:
@@ -102,6 +104,7 @@ class RobotContext:
         "_on_changed",
         "_period",
         "_jitter",
+        "_n",
     )
 
     def __init__(
@@ -138,6 +141,7 @@ class RobotContext:
         self._on_changed = _overridden(protocol, "on_neighbours_changed")
         self._period = self.config.control_period
         self._jitter = self.config.control_jitter
+        self._n = self.config.robots
 
     # -- what the protocol may use -----------------------------------------------------
     @property
@@ -191,10 +195,31 @@ class RobotContext:
         self._world.set_velocity(self.id, self._env.now, float(vx), float(vy))
 
     def send(self, to: int, msg: Any) -> bool:
-        """Unicast ``msg`` to robot ``to``; False if it was out of range at send time."""
+        """Unicast ``msg`` to robot ``to``; False if it was out of range at send time.
+
+        Raises
+        ------
+        ProtocolError
+            If ``to`` is not an integer id ``0 <= to < config.robots`` (a negative id
+            would otherwise index from the end of the robot list and reach a wrong robot).
+        """
         if self.crashed:
             return False
-        return self._radio.unicast(self.id, int(to), msg)
+        if type(to) is not int:
+            to = self._robot_id(to)
+        if not 0 <= to < self._n:
+            self._misuse("send", f"no robot {to}: ids are 0..{self._n - 1}")
+        return self._radio.unicast(self.id, to, msg)
+
+    def _robot_id(self, to: Any) -> int:
+        try:
+            return operator.index(to)  # numpy ints yes; 2.7 or "3" no (int() would round)
+        except TypeError:
+            self._misuse("send", f"robot id must be an integer; got {to!r}")
+
+    def _misuse(self, call: str, why: str) -> NoReturn:
+        now = self._env.now
+        raise ProtocolError(f"robot {self.id} at t={now:.6g}: {call}: {why}", self.id, now, call)
 
     def broadcast(self, msg: Any) -> int:
         """Send ``msg`` to every robot in communication range; return the copy count."""
@@ -226,12 +251,31 @@ class RobotContext:
         return name in self._timers
 
     def record(self, kind: str, **data: Any) -> None:
-        """Add an event to the run's trace (values: JSON-able scalars and tuples)."""
+        """Add an event to the run's trace.
+
+        Values are None, bools, ints, finite floats, strs and tuples of those; numpy
+        scalars are converted to the Python scalar and lists to tuples.
+
+        Raises
+        ------
+        ProtocolError
+            For any other value (NaN, a dict, an array ...), naming the key; checked here
+            so the error names this robot and time rather than failing in the trace writer.
+        """
+        if not isinstance(kind, str):
+            self._misuse("record", f"kind must be a str; got {kind!r}")
+        for key, value in data.items():
+            try:
+                data[key] = trace_value(value)
+            except ValueError as exc:
+                self._misuse("record", f"{kind} {key}={value!r}: {exc}")
         self._sim.record(self.id, kind, data)
 
     def set_state(self, label: str) -> None:
         """Set the observable state label (snapshots, animation); records a change."""
         if label != self.state:
+            if type(label) is not str:
+                self._misuse("set_state", f"label must be a str; got {label!r}")
             self.state = label
             self._sim.record(self.id, "state", {"state": label})
 
@@ -307,6 +351,8 @@ class RobotContext:
             return "asleep"
         try:
             self._on_message(self, sender, msg)
+        except ProtocolError:
+            raise  # already names its robot and time (a misuse of send, record ...)
         except Exception as exc:
             raise ProtocolError.from_handler(self.id, self._env.now, "on_message", exc) from exc
         return None

@@ -25,7 +25,7 @@ from typing import Any
 import tomli_w
 
 import swarm_des
-from swarm_des.config import load_toml
+from swarm_des.config import count_flag, load_toml
 from swarm_des.errors import ConfigError, SwarmDESError
 from swarm_des.outputs import RunFolder, tidy
 from swarm_des.provenance import file_sha256, header
@@ -75,7 +75,7 @@ def common_flags(p: argparse.ArgumentParser) -> None:
     """The flags every scenario has."""
     g = p.add_argument_group("common")
     g.add_argument("--seed", type=int, default=None, help="root seed (default 0)")
-    g.add_argument("--robots", type=int, help="number of robots")
+    g.add_argument("--robots", type=count_flag, help="number of robots")
     g.add_argument("--config", type=Path, help="TOML file; flags override it")
     g.add_argument(
         "--out", type=_folder, help="write summary, config and trace to this folder (atomic)"

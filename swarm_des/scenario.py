@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from swarm_des.config import Crash, Partition, SwarmConfig
+from swarm_des.config import Crash, Partition, SwarmConfig, parse_crash, parse_partition
 from swarm_des.errors import ConfigError
 from swarm_des.trace import RunResult
 
@@ -124,28 +124,8 @@ def _fields(record: Any) -> dict[str, Any]:
     return {k: getattr(record, k) for k in record.__dataclass_fields__}
 
 
-def _parse_crash(text: str) -> Crash:
-    robot, sep, time = text.partition("@")
-    try:
-        if not sep:
-            raise ValueError
-        return Crash(robot=int(robot), time=float(time))
-    except ValueError:
-        raise ConfigError(f"--crash: must be ROBOT@TIME, e.g. 3@1.5; got {text!r}") from None
-
-
-def _parse_partition(text: str) -> Partition:
-    ids, sep, window = text.partition("@")
-    start, sep2, end = window.partition(":")
-    try:
-        if not (sep and sep2):
-            raise ValueError
-        robots = tuple(int(x) for x in ids.split(","))
-        return Partition(robots=robots, start=float(start), end=float(end))
-    except ValueError:
-        raise ConfigError(
-            f"--partition: must be IDS@START:END, e.g. 0,1,2@1:3; got {text!r}"
-        ) from None
+_parse_crash = parse_crash  # the parsers live with the records they build
+_parse_partition = parse_partition
 
 
 class Scenario:

@@ -13,6 +13,7 @@ Examples
 from __future__ import annotations
 
 import gc
+import math
 import os
 import time as wallclock
 from collections.abc import Callable, Iterator, Sequence
@@ -31,6 +32,7 @@ from swarm_des.errors import ConfigError
 from swarm_des.events import ScheduledEvent
 from swarm_des.graph import CommGraph
 from swarm_des.radio import Radio
+from swarm_des.resources import BYTES_PER_ROBOT, check_memory
 from swarm_des.rng import RngTree
 from swarm_des.robot import RobotContext
 from swarm_des.schedule import Schedule, ScheduleSource, load_schedule
@@ -118,6 +120,7 @@ class Simulation:
     ) -> None:
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
             raise ConfigError(f"Simulation.seed: must be an integer >= 0; got {seed!r}")
+        check_memory("SwarmConfig.robots", config.robots, BYTES_PER_ROBOT)
         self.config = config
         self.seed = int(seed)
         self.rngs = RngTree(self.seed)
@@ -221,6 +224,21 @@ class Simulation:
         for obs in self.observers:
             obs.on_event(self, event)
 
+    def _check_horizon(self, until: float) -> None:
+        """Refuse a run whose typical message would arrive after it ends.
+
+        Such a run is legal but meaningless: every robot waits for messages that never
+        come and the run reports a plain time-out (``--latency const:1e308`` did that).
+        """
+        typical = self.radio.latency.median
+        horizon = until - self.env.now
+        if typical > horizon > 0 and math.isfinite(horizon):
+            raise ConfigError(
+                f"RadioConfig.latency: typical (median) latency {typical:.6g} s is longer than "
+                f"the run's horizon of {horizon:.6g} s, so most messages would never arrive; "
+                f"got {self.config.radio.latency!r}"
+            )
+
     def snapshot(self) -> Snapshot:
         """Positions and states of all robots now."""
         pos = self.world.positions(self.env.now)
@@ -266,6 +284,8 @@ class Simulation:
             raise ConfigError(
                 f"Simulation.run.until: must be >= now ({self.env.now}); got {until!r}"
             )
+        if until is not None:
+            self._check_horizon(until)
         self._run_token += 1
         token = self._run_token
         if until is not None:

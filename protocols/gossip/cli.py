@@ -6,6 +6,7 @@ import argparse
 import math
 
 from protocols.gossip.run import gossip_arena_side, run_gossip
+from swarm_des.config import positive_flag
 from swarm_des.errors import ConfigError
 from swarm_des.scenario import Scenario, ScenarioEnv, ScenarioRun
 
@@ -30,13 +31,13 @@ class GossipScenario(Scenario):
         )
         parser.add_argument(
             "--degree",
-            type=float,
+            type=positive_flag,
             default=8.0,
             help="target mean degree that sets the arena size (default 8)",
         )
         parser.add_argument(
             "--rto",
-            type=float,
+            type=positive_flag,
             default=0.2,
             help="retransmission time-out of the reliable links (s)",
         )

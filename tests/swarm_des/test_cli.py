@@ -87,7 +87,7 @@ def test_flags_override_config_file(tmp_path, capsys):
         (["run", "gossip", "--crash", "3"], "--crash: must be ROBOT@TIME"),
         (["run", "gossip", "--seed", "-4"], "--seed: must be >= 0; got -4"),
         (["run", "gossip", "--config", "/nonexistent.toml"], "config file not found"),
-        (["run", "gossip", "--robots", "x"], "argument --robots: invalid int value"),
+        (["run", "gossip", "--robots", "x"], "argument --robots: must be an integer >= 1"),
         (["run", "nosuch"], "invalid choice"),
     ],
 )
