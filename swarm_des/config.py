@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import tomllib
 from collections.abc import Mapping
@@ -473,3 +474,8 @@ def positive_flag(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0; got {text!r}")
     return value
+
+
+# A TOML number given for such a flag (``[protocol] degree = 8.0``) is checked as its text.
+count_flag.from_number = True  # type: ignore[attr-defined]
+positive_flag.from_number = True  # type: ignore[attr-defined]

@@ -249,13 +249,16 @@ def _check_value(source: str, action: argparse.Action, key: str, value: Any) -> 
             if isinstance(item, bool) or not isinstance(item, int | float):
                 raise bad("a number")
             item = float(item)
-        elif not isinstance(item, str):
-            raise bad("a string")
-        elif kind is not None and kind is not str:
-            try:
-                item = kind(item)
-            except (TypeError, ValueError, argparse.ArgumentTypeError) as exc:
-                raise bad(str(exc) or "valid") from None
+        else:
+            if getattr(kind, "from_number", False) and type(item) in (int, float):
+                item = repr(item)  # a checked number flag (config.count_flag ...): its text
+            if not isinstance(item, str):
+                raise bad("a string")
+            if kind is not None and kind is not str:
+                try:
+                    item = kind(item)
+                except (TypeError, ValueError, argparse.ArgumentTypeError) as exc:
+                    raise bad(str(exc) or "valid") from None
         if action.choices is not None and item not in action.choices:
             raise bad("one of " + ", ".join(map(str, action.choices)))
         out.append(item)
