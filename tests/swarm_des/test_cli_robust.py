@@ -166,5 +166,7 @@ def test_ctrl_c_in_the_first_second_of_any_command():
             assert "Traceback" not in err, (delay, command, err)
             # -2 (ended by SIGINT at interpreter exit) is status 130 to a shell too
             assert proc.returncode in (0, 130, -2), (delay, command, proc.returncode, err)
-            if proc.returncode != 0:
+            # a signal inside the interpreter's own start-up ends it before any Python code
+            # runs: status -2 and nothing printed, which is what a shell's Ctrl-C gives too
+            if proc.returncode != 0 and err.strip():
                 assert err.strip().splitlines()[-1] == "swarm-des: interrupted"
