@@ -16,6 +16,7 @@ from matplotlib.axes import Axes  # noqa: E402
 
 from analysis.animation import STATE_COLOURS  # noqa: E402
 from analysis.plots_swarm import save_axes  # noqa: E402
+from analysis.shape_image import align_target  # noqa: E402
 
 __all__ = ["LOOP_STATE_COLOURS", "align_target", "plot_shape_over_target", "save_axes"]
 
@@ -33,22 +34,6 @@ LOOP_STATE_COLOURS: dict[str, str] = {
     "reshape:reshape": "#9467bd",
     "reshape:done": "#000000",
 }
-
-
-def align_target(final: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Rotate and translate ``target`` (same node order and scale) onto ``final``.
-
-    The least-squares rigid fit (Kabsch, no reflection, no scaling): the loop keeps the
-    target's side, so only its pose is free.
-    """
-    f = np.asarray(final, dtype=float)
-    t = np.asarray(target, dtype=float)
-    fc, tc = f.mean(axis=0), t.mean(axis=0)
-    h = (t - tc).T @ (f - fc)
-    u, _s, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
-    rot = vt.T @ np.diag([1.0, d]) @ u.T
-    return (t - tc) @ rot.T + fc
 
 
 def plot_shape_over_target(

@@ -137,7 +137,7 @@ class LoopFirstScenario(FullScenario):
 
 def _mission_artifacts(out: Any, shapes: list[Shape], arena: tuple[float, float]) -> Any:
     def write(folder: Path) -> None:
-        from analysis.plots_shapes import plot_shape_over_target, save_axes
+        from analysis.shape_image import write_shape_over_target
 
         # the animation and the replay are --out's output plug-ins (analysis.animation,
         # analysis.replay), the same for every scenario
@@ -148,9 +148,11 @@ def _mission_artifacts(out: Any, shapes: list[Shape], arena: tuple[float, float]
             shape = shapes[out.decided]
             final = np.asarray(snaps[-1].positions)[out.by_role]
             err = out.final_angle_error
-            ax = plot_shape_over_target(
-                final, shape.scaled(0.52), title=f"{out.shape}: max angle error {err:.3f} rad"
+            write_shape_over_target(
+                final,
+                shape.scaled(0.52),
+                folder / "final_shape.png",
+                title=f"{out.shape}: max angle error {err:.3f} rad",
             )
-            save_axes(ax, folder / "final_shape.png")
 
     return write
