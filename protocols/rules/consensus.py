@@ -9,8 +9,6 @@ same thing.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 #: L1 spread below which a locally agreeing robot sharpens (the reference's theta).
 SHARPEN_THRESHOLD = 0.3
@@ -278,6 +276,11 @@ def group_sizes(edges: np.ndarray, decisions: np.ndarray) -> tuple[np.ndarray, i
     decisions : numpy.ndarray
         Decision of every node.
     """
+    # scipy.sparse costs a third of a second to import: only the observers that count
+    # groups need it, so every other run (missions, reshaping) is spared it
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     n = len(decisions)
     keep = decisions[edges[:, 0]] == decisions[edges[:, 1]] if len(edges) else np.zeros(0, bool)
     e = edges[keep]
