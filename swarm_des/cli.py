@@ -57,12 +57,24 @@ def _on_sigterm(_signum: int, _frame: Any) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``swarm-des``; returns the exit code."""
+    in_process = argv is not None  # the console script passes none
     argv = list(sys.argv[1:] if argv is None else argv)
+    installed = False
     try:
         if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
             signal.signal(signal.SIGTERM, _on_sigterm)
+            installed = True
     except ValueError:
         pass  # not the main thread (called from a thread): leave signals alone
+    try:
+        return _guarded_main(argv)
+    finally:
+        if installed and in_process:  # from Python (tests, notebooks): leave SIGTERM as it was
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _guarded_main(argv: list[str]) -> int:
+    """:func:`main` without the signal set-up: one line and an exit code for every error."""
     try:
         code = _main(argv)
         sys.stdout.flush()  # a full disk or a closed pipe shows here, not at exit

@@ -170,3 +170,11 @@ def test_ctrl_c_in_the_first_second_of_any_command():
             # runs: status -2 and nothing printed, which is what a shell's Ctrl-C gives too
             if proc.returncode != 0 and err.strip():
                 assert err.strip().splitlines()[-1] == "swarm-des: interrupted"
+
+
+def test_main_called_from_python_leaves_sigterm_as_it_was() -> None:
+    from swarm_des.cli import main
+
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    assert main(["run", "gossip", "--robots", "6", "--seed", "1", "--quiet", "--json"]) == 0
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
