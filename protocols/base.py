@@ -107,9 +107,12 @@ class Stage(t.Protocol):
     """A stage object that :class:`~protocols.blocks.stage.StageProtocol` runs as a robot.
 
     Loop formation, reshaping and the ring role wave are written this way, so a mission can
-    hand them a context of their own.
+    hand them a context of their own. ``hop_pending`` says whether the stage's last wave hop
+    still waits for its acknowledgement (a mission must not close the stage before then).
     """
 
+    @property
+    def hop_pending(self) -> bool: ...
     def start(self, ctx: Context) -> None: ...
     def tick(self, ctx: Context) -> None: ...
     def message(self, ctx: Context, sender: int, msg: Any) -> Any: ...

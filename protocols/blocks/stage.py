@@ -35,7 +35,7 @@ class StageProtocol(Protocol):
 
         A mission must not close a stage before then: closing cancels the retransmission.
         """
-        return bool(getattr(self.stage, "hop_pending", False))
+        return self.stage.hop_pending
 
     def on_start(self, ctx: Context) -> None:
         self.stage.start(ctx)

@@ -16,8 +16,9 @@ def _make(memory: MissionMemory) -> StageProtocol:
 
     plan = memory.plan
     targets = plan.targets[max(memory.decision, 0)]
-    m = memory
-    return StageProtocol(LoopReshaper(m.left, m.right, m.role, targets, plan.reshape, on_done=done))
+    return StageProtocol(
+        LoopReshaper(memory.left, memory.right, memory.role, targets, plan.reshape, on_done=done)
+    )
 
 
 RESHAPE = StageSpec(name="reshape", make=_make, spread="wave")
