@@ -6,7 +6,13 @@ Prints median / max periods to commit (async) beside median / max iterations (lo
 messages and wall seconds, and the median periods to the first instant of global agreement
 (observer), so the cost of distributed termination detection (commit - first) shows.
 
-Usage: python bench/consensus.py [--seeds 10] [--networks 30-1,100-1,500-1] [--d 2,10,30]
+The last column, ``wall x``, is the async wall median over the lock-step wall median of the
+same seeds, both measured side by side in this one process (the speed goal: <= 1). A network
+is a shipped name (``500-1``) or ``gen:N:SEED``, a network grown by
+:func:`swarm_des.networks.generate_network` (what ``swarm-des network generate`` writes).
+
+Usage: python bench/consensus.py [--seeds 5] [--networks 500-1,gen:500:1,gen:1000:1]
+       [--d 2,10,30]
 """
 
 from __future__ import annotations
@@ -16,35 +22,48 @@ import os
 import statistics
 import time
 
+import numpy as np
+
 from protocols import rules
 from protocols.consensus.protocol import ConsensusParams
 from protocols.consensus.run import run_consensus_sim
 from protocols.oracles.lockstep import legacy_rng, run_consensus
-from swarm_des.networks import load_network, place_network
+from swarm_des.networks import TrigridNetwork, generate_network, load_network, place_network
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--networks", default="30-1,100-1,500-1")
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--networks", default="500-1,gen:500:1,gen:1000:1,gen:1000:2")
     ap.add_argument("--d", default="2,10,30")
     args = ap.parse_args()
     head = (
-        f"{'net':>6} {'d':>3} | {'async per med':>13} {'max':>6} {'first med':>9} {'msgs med':>9} "
+        f"{'net':>10} {'d':>3} | {'async per med':>13} {'max':>6} {'first med':>9} {'msgs med':>9} "
         f"{'wall med':>8} {'max':>6} {'cpu med':>7} {'agree':>5} | {'lock it med':>11} {'max':>4} "
-        f"{'wall med':>8} | {'ratio':>5}"
+        f"{'wall med':>8} | {'ratio':>5} {'wall x':>6}"
     )
     print(f"load average at start: {os.getloadavg()[0]:.2f} (wall seconds suffer from load; cpu is")
     print("this process's CPU time for the async run)")
     print(head)
     print("-" * len(head))
+    # both engines count groups with scipy.sparse: import it before the clocks start, so
+    # the first seed's lock-step wall is not a third of a second of imports
+    rules.group_sizes(np.zeros((0, 2), dtype=np.int64), np.zeros(1, dtype=np.int64))
     for name in args.networks.split(","):
-        net = load_network(name)
+        net = _network(name)
         placement = place_network(net)
         graph = net.to_graph()
         for d in (int(x) for x in args.d.split(",")):
             row = _row(placement, graph, net.size, d, args.seeds)
-            print(f"{name:>6} {d:>3} | {row}", flush=True)
+            print(f"{name:>10} {d:>3} | {row}", flush=True)
+
+
+def _network(name: str) -> TrigridNetwork:
+    """A shipped network by name, or ``gen:N:SEED`` grown here (same cells every run)."""
+    if name.startswith("gen:"):
+        _, size, seed = name.split(":")
+        return generate_network(int(size), seed=int(seed), name=name)
+    return load_network(name)
 
 
 def _row(placement, graph, n: int, d: int, seeds: int) -> str:
@@ -71,7 +90,8 @@ def _row(placement, graph, n: int, d: int, seeds: int) -> str:
         f"{med(periods):>13.1f} {max(periods):>6.1f} {med(firsts):>9.1f} {med(msgs):>9.0f} "
         f"{med(walls):>8.2f} {max(walls):>6.2f} {med(cpus):>7.2f} {agreed:>2}/{seeds:<2} | "
         f"{med(iters):>11.1f} {max(iters):>4} "
-        f"{med(lwalls):>8.3f} | {med(periods) / max(med(iters), 1):>5.2f}"
+        f"{med(lwalls):>8.3f} | {med(periods) / max(med(iters), 1):>5.2f} "
+        f"{med(walls) / med(lwalls):>6.2f}"
     )
 
 
