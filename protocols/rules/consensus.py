@@ -231,13 +231,40 @@ def consensus_update_stacked(
     avg = v / add(v)
     if not sharpen_allowed:
         return avg, False
-    if len(rows) < 2:
+    k = len(rows)
+    if k < 2:
         delta = 0.0
     else:
-        delta = float(np.maximum.reduce(add(np.abs(rows[:, None, :] - rows), axis=-1), axis=None))
+        # each unordered pair once (|a - b| == |b - a| exactly, and every pair's row of
+        # differences is summed as one contiguous row, as in l1_spread): half the work
+        first, second = _pairs(k)
+        diff = rows[first] - rows[second]
+        np.abs(diff, out=diff)
+        delta = float(np.maximum.reduce(add(diff, axis=-1)))
     if delta >= SHARPEN_THRESHOLD:
         return avg, False
-    return sharpen(avg, delta), True
+    return _sharpen_own(avg, delta), True
+
+
+def _pairs(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index arrays of the pairs ``i < j`` of ``k`` rows (memoised by k: read-only)."""
+    pairs = _PAIRS.get(k)
+    if pairs is None:
+        first, second = np.triu_indices(k, 1)
+        first.flags.writeable = second.flags.writeable = False
+        pairs = _PAIRS[k] = (first, second)
+    return pairs
+
+
+_PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # triu_indices by k (a memo, not state)
+
+
+def _sharpen_own(avg: np.ndarray, delta: float) -> np.ndarray:
+    """:func:`sharpen` of a fresh array the caller owns (``delta`` below the threshold):
+    scaled in place instead of copied first; the same products in the same order."""
+    order = avg.argsort(kind="stable")
+    avg[order] *= sharpening_multipliers(delta, len(avg))
+    return avg / np.add.reduce(avg)
 
 
 def shift_left(row: np.ndarray) -> np.ndarray:

@@ -91,3 +91,32 @@ def test_role_rules():
     taken = np.array([True, False, False])
     assert rules.best_free_role(np.array([0.9, 0.1, 0.1]), taken) == 1
     assert rules.best_free_role(np.array([0.9, 0.1]), np.array([True, True])) == -1
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.integers(1, 9),
+    st.integers(2, 40),
+    st.integers(0, 2**32 - 1),
+    st.booleans(),
+    st.floats(0.0, 0.2),
+)
+def test_stacked_update_is_bit_for_bit_the_row_by_row_rules(k, d, seed, agree, closeness):
+    # the asynchronous robots use the stacked form (fewer array operations); it must give
+    # exactly the bits of the reference-shaped functions the lock-step engine composes
+    rng = np.random.default_rng(seed)
+    base = rng.random(d)
+    # rows close together (so sharpening happens) or far apart
+    raw = base + closeness * rng.random((k, d)) if closeness else rng.random((k, d))
+    rows = raw / raw.sum(axis=1, keepdims=True)
+    weights = list(rng.random(k) * 10 + 1)
+    new, sharpened = rules.consensus_update_stacked(rows.copy(), agree, None if agree else weights)
+    if not agree:
+        want = rules.weighted_average(rows[0], weights[0], list(rows[1:]), weights[1:])
+        assert not sharpened
+    else:
+        want = rules.equal_average(rows[0], list(rows[1:]))
+        delta = rules.l1_spread(list(rows))
+        assert sharpened == (delta < rules.SHARPEN_THRESHOLD)
+        want = rules.sharpen(want, delta)
+    assert new.tobytes() == want.tobytes()
