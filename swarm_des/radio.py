@@ -3,7 +3,7 @@
 A send looks up the receivers in range *at send time*. Each copy is then decided on its
 own: cut by a partition, lost with the loss probability, or scheduled for delivery after
 a latency drawn from the model (and, with the duplication probability, delivered a second
-time after an independent latency). A delivery is one scheduled simpy event whose
+time after an independent latency). A delivery is one entry on simpy's event heap whose
 callback calls the receiver's handler; there is no process per message.
 
 Counting, per message kind and in total::
@@ -19,12 +19,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from heapq import heappush
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from simpy.events import NORMAL
 
 from swarm_des.errors import ProtocolError
-from swarm_des.events import ScheduledEvent
 from swarm_des.guards import immutable_message_type
 from swarm_des.latency import parse_latency
 from swarm_des.rng import BufferedUniform
@@ -163,10 +164,21 @@ class Radio:
         kind = self._count_send(msg, len(found), sender)
         send = _Send(self._new_id(), kind, sender, msg, now)
         if self._faultless:  # the common case, kept free of per-copy fault checks
-            self.counters.in_flight += len(found)
-            env, arrive, latency = self.env, self._arrive, self._latency
-            for f in found:
-                _Delivery(env, latency(), arrive, send, f[0], False)
+            n = len(found)
+            self.counters.in_flight += n
+            i = self._lat_i
+            lats = self._lat_buf
+            if i + n <= len(lats):  # the next n draws of the stream, taken at once
+                self._lat_i = i + n
+                lats = lats[i : i + n]
+            else:
+                lats = [self._latency() for _ in found]
+            # simpy's Environment.schedule, inlined: one heap push per copy (the same
+            # (time, priority, id) keys schedule() would build, so the same order)
+            env, arrive = self.env, self._arrive
+            queue, eid, push = env._queue, env._eid, heappush
+            for f, lat in zip(found, lats, strict=True):
+                push(queue, (now + lat, NORMAL, next(eid), _Delivery(arrive, send, f[0], False)))
         else:
             copy = self._copy
             for f in found:
@@ -219,7 +231,7 @@ class Radio:
     def _copy(self, send: _Send, receiver: int) -> None:
         if self._faultless:
             self.counters.in_flight += 1
-            _Delivery(self.env, self._latency(), self._arrive, send, receiver, False)
+            self._schedule(self._latency(), send, receiver, False)
             return
         for part in self.partitions:
             if part.cuts(send.sender, receiver, send.sent_at):
@@ -229,12 +241,12 @@ class Radio:
             self._lose(send, receiver, "loss", False)
             return
         self.counters.in_flight += 1
-        _Delivery(self.env, self._latency(), self._arrive, send, receiver, False)
+        self._schedule(self._latency(), send, receiver, False)
         if self.duplication and self._uniform.next() < self.duplication:
             self.counters.duplicated += 1
             send.kind["duplicated"] += 1
             self.counters.in_flight += 1
-            _Delivery(self.env, self._latency(), self._arrive, send, receiver, True)
+            self._schedule(self._latency(), send, receiver, True)
 
     def _copy_scheduled(self, send: _Send, receiver: int) -> None:
         """:meth:`_copy` under a schedule source.
@@ -271,21 +283,28 @@ class Radio:
             self._lose(send, receiver, "loss", False)
             return
         self.counters.in_flight += 1
-        _Delivery(self.env, latency, self._arrive, send, receiver, False)
+        self._schedule(latency, send, receiver, False)
         if dup:
             self.counters.duplicated += 1
             send.kind["duplicated"] += 1
             self.counters.in_flight += 1
-            _Delivery(self.env, again, self._arrive, send, receiver, True)
+            self._schedule(again, send, receiver, True)
+
+    def _schedule(self, delay: float, send: _Send, receiver: int, duplicate: bool) -> None:
+        """Deliver one copy after ``delay`` (as ``env.schedule`` would, without an Event)."""
+        env = self.env
+        event = _Delivery(self._arrive, send, receiver, duplicate)
+        heappush(env._queue, (env._now + delay, NORMAL, next(env._eid), event))
 
     def _arrive(self, event: _Delivery) -> None:
         send, receiver = event.send, event.receiver
-        self.counters.in_flight -= 1
+        counters = self.counters
+        counters.in_flight -= 1
         reason = self._receivers[receiver](send.sender, send.msg)
         if reason is not None:
             self._lose(send, receiver, reason, event.duplicate)
             return
-        self.counters.delivered += 1
+        counters.delivered += 1
         send.kind["delivered"] += 1
         if self.log is not None:
             self._log(send, receiver, "delivered", event.duplicate)
@@ -329,19 +348,22 @@ class _Send:
         self.sent_at = sent_at
 
 
-class _Delivery(ScheduledEvent):
-    """One scheduled delivery: carries the copy it delivers, the radio is its callback."""
+class _Delivery:
+    """One scheduled delivery: carries the copy it delivers, the radio is its callback.
+
+    Not a simpy ``Event``: ``Environment.step`` reads only ``callbacks`` (then sets it to
+    None) and ``_ok`` of what it pops, so a slotted object with those two is enough and
+    costs a fraction of an Event (no ``__dict__``, no generic constructor). Nothing ever
+    waits on a delivery, so none of Event's other machinery is needed (simpy >= 4.1).
+    """
+
+    __slots__ = ("callbacks", "send", "receiver", "duplicate")
+    _ok = True  # (read by Environment.step: a delivery never fails)
 
     def __init__(
-        self,
-        env: simpy.Environment,
-        delay: float,
-        callback: Callable[[_Delivery], None],
-        send: _Send,
-        receiver: int,
-        duplicate: bool,
+        self, callback: Callable[[_Delivery], None], send: _Send, receiver: int, duplicate: bool
     ) -> None:
+        self.callbacks = [callback]
         self.send = send
         self.receiver = receiver
         self.duplicate = duplicate
-        super().__init__(env, delay, callback)
