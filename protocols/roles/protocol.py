@@ -176,6 +176,7 @@ class RolesRobot(Protocol):
         self.done = False  # the reference's sticky local flag
         self._changed_at = 0.0
         self._next_wave = 0.0
+        self._flush_armed = False  # whether the "flush" timer is pending
         self.news = Announce()  # the final assignment, told to every neighbour
         self._period = 0.0  # the control period, and the digests' (set at start)
         self._gossip_every = 0.0
@@ -259,7 +260,10 @@ class RolesRobot(Protocol):
         self._arm_flush(ctx)
 
     def _arm_flush(self, ctx: Context) -> None:
-        if not ctx.has_timer("flush"):
+        # our own flag rather than ctx.has_timer: a merge asks this for every batch, and
+        # only a crash (after which nothing runs) cancels the timer behind our back
+        if not self._flush_armed:
+            self._flush_armed = True
             ctx.set_timer("flush", self.params.batch)
 
     def _claim(self, s: int) -> Claim:
@@ -275,6 +279,7 @@ class RolesRobot(Protocol):
 
     def on_timer(self, ctx: Context, name: str, data: Any) -> None:
         if name == "flush":
+            self._flush_armed = False
             self._flush(ctx)
         elif name == "gossip":
             self._on_gossip(ctx)
@@ -302,7 +307,9 @@ class RolesRobot(Protocol):
 
     def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
         now = ctx.now
-        if self.silence.heard(sender, now):
+        watch = self.silence
+        watch.last[sender] = now  # SilenceWatch.heard, inlined for the common case
+        if watch.dropped and watch.heard(sender, now):
             self._set_neighbours(tuple(sorted((*self.neighbours, sender))))
             if self.wave.active:
                 self.wave.ok = False  # it may have missed this wave: vote it down
@@ -360,17 +367,24 @@ class RolesRobot(Protocol):
 
         :meth:`_set_entry` is inlined: this loop runs for every entry of every copy.
         """
-        nd = self._nb_dist.get(sender, self._no_dist)
+        nd = self._nb_dist.get(sender)
         me, dist, view, seq_a = self.me, self._dist, self._view, self.seq
         count, ones, held = self._count, self._ones, self._held_since
         accepted: list[int] = []
         known: list[int] = []  # entries we hold already, in the same version
-        for entry, h in zip(msg.entries, msg.hops, strict=True):
+        if nd is None:  # not a neighbour of ours at the start (rare): no hop counts kept
+            for entry, h in zip(msg.entries, msg.hops, strict=True):
+                if h + 1 < dist[entry[0]]:
+                    dist[entry[0]] = h + 1
+            nd = self._no_dist
+        for entry, h in zip(msg.entries, msg.hops):  # equal lengths: ClaimBatch's contract
             s, q, r, _ = entry
             if h < nd[s]:
                 nd[s] = h
-            if h + 1 < dist[s]:
-                dist[s] = h + 1
+                # dist[s] <= nd[s] + 1 holds for every neighbour (both fall together), so
+                # our own hops can only fall when the sender's do: one test per duplicate
+                if h < dist[s] - 1:
+                    dist[s] = h + 1
             old = view[s]
             own = old[1]
             if q == own:
