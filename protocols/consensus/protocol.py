@@ -177,6 +177,10 @@ class ConsensusRobot(Protocol):
         if forced is not None and not 0 <= forced < params.decisions:
             raise ValueError(f"forced: option must be in [0, {params.decisions}), got {forced}")
         self.params = params
+        # read on every state message: plain attributes, not a frozen dataclass's fields
+        self._eager_groups = params.eager_groups
+        self._push_majority = params.push_majority
+        self._eager_update = params.eager_update
         self.forced = forced
         self.p = None if initial is None else np.array(initial, dtype=float)
         self.stubborn = stubborn
@@ -257,10 +261,11 @@ class ConsensusRobot(Protocol):
 
     # -- messages -----------------------------------------------------------------------
     def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
-        if self.silence.heard(sender, ctx.now):
+        now = ctx.now
+        if self.silence.heard(sender, now):
             self._readmit(ctx, sender)
         if isinstance(msg, State):
-            self._on_state(ctx, sender, msg)
+            self._on_state(ctx, sender, msg, now)
         elif isinstance(msg, Commit):
             self.news.heard_from(sender)
             if self.committed < 0:
@@ -270,7 +275,7 @@ class ConsensusRobot(Protocol):
             if payload is not None:
                 self.wave.handle(ctx, sender, payload)
 
-    def _on_state(self, ctx: Context, j: int, msg: State) -> None:
+    def _on_state(self, ctx: Context, j: int, msg: State, now: float | None = None) -> None:
         # the hottest path of a run (every copy of every state message): attribute
         # look-ups are hoisted into locals, the common "nothing to do" cases exit early
         if self.committed >= 0:
@@ -293,15 +298,15 @@ class ConsensusRobot(Protocol):
                     self._news_fixed += 1
                 else:
                     self._news += 1
-            self._nb_rx[j] = ctx.now
+            self._nb_rx[j] = ctx.now if now is None else now
         rep = msg.group
-        old = self._nb_group.get(j)
-        prm = self.params
+        groups = self._nb_group
+        old = groups.get(j)
         # a sender whose report did not change sends the very same object: skip the compare
         if rep is not old:
             # merged into the tree's epochs just before its next update: the merge is a
             # max, so doing it late gives the same estimate for a fraction of the work
-            self._nb_group[j] = rep
+            groups[j] = rep
             self._to_learn.append((j, rep))
             self._tree_dirty = True
         if msg.aborted > self._aborted:
@@ -310,28 +315,31 @@ class ConsensusRobot(Protocol):
             if self._frozen_wave <= self._aborted:
                 self._frozen_wave = NO_WAVE
         if rep is not old:
-            if prm.eager_groups:
+            if self._eager_groups:
                 if self._refresh_tree():
                     self._broadcast(ctx)  # sizes travel at message speed, not tick speed
-            elif (
-                prm.push_majority
-                and (rep.parent == self.me or (old is not None and old.parent == self.me))
-                and self._subtree_count_urgent()
-            ):
-                # a child's count changed (or a child came or went): the end-game
-                # convergecast runs at message speed
-                self._broadcast(ctx)
-        # a full round: news from every neighbour whose distribution can still change
-        if prm.eager_update:
-            need = len(self.neighbours) - len(fixed)
-            if need > 0 and self._news >= need:
-                version = self.version
-                self._update(ctx)  # a full round of news: no reason to wait for the tick
-                if self.version != version:
+            elif self._push_majority:
+                me = self.me
+                if (
+                    rep.parent == me or (old is not None and old.parent == me)
+                ) and self._subtree_count_urgent():
+                    # a child's count changed (or a child came or went): the end-game
+                    # convergecast runs at message speed
                     self._broadcast(ctx)
+        # a full round: news from every neighbour whose distribution can still change
+        if self._eager_update:
+            news = self._news
+            if news:  # (need > 0 and news >= need imply news > 0: test the cheap part first)
+                need = len(self.neighbours) - len(fixed)
+                if need > 0 and news >= need:
+                    version = self.version
+                    self._update(ctx)  # a full round of news: no reason to wait for the tick
+                    if self.version != version:
+                        self._broadcast(ctx)
         if self._may_lead_waves():
             self._maybe_start_wave(ctx)  # the news may be what the wave waited for
-        if self.wave.awaiting_vote:
+        wave = self.wave
+        if not wave.voted and wave.awaiting_vote:  # (voted: an attribute, read first)
             self._reconsider_vote(ctx)
 
     def _subtree_count_urgent(self) -> bool:
