@@ -121,20 +121,26 @@ class GroupTree:
         # smallest id), so robots flickering at a group's border never lead it
         senior = self.senior
         key = (epoch if senior else 0, me, 0, -1)
+        kids = []  # reports naming us their parent (their subtrees may count under us)
         for j, r in same:
-            leader, lepoch = r.leader, r.leader_epoch
-            if r.hops + 1 >= n or leader == me:
+            # one unpacking instead of an attribute look-up per field (run once per report
+            # on nearly every update of every robot)
+            _, _, leader, lepoch, hops, parent, _, _, _ = r
+            if parent == me:
+                kids.append(r)
+            hops += 1
+            if hops >= n or leader == me:
                 continue
             if lepoch < known.get(leader, -1) and self._stale(leader, lepoch):
                 continue
-            cand = (lepoch if senior else 0, leader, r.hops + 1, j)
+            cand = (lepoch if senior else 0, leader, hops, j)
             if cand < key:
                 key = cand
-                best = (leader, lepoch, r.hops + 1, j)
+                best = (leader, lepoch, hops, j)
         leader, lepoch, hops, parent = best
         sub = 1
-        for _, r in same:
-            if r.parent == me and r.leader == leader and r.leader_epoch == lepoch:
+        for r in kids:
+            if r.leader == leader and r.leader_epoch == lepoch:
                 sub += r.sub
         if sub > n:
             sub = n
