@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Claim", "ClaimBatch", "Entry", "Final", "SeqDigest"]
+__all__ = ["Claim", "ClaimBatch", "Entry", "Final", "RootDown", "SeqDigest"]
 
 #: One entry of a view, and of a batch: ``(source, seq, role, value)``, robot ``source``
 #: holds ``role`` with preference ``value`` (its ``seq``-th claim). The claimant makes the
@@ -52,10 +52,13 @@ class ClaimBatch:
 @dataclass(frozen=True, slots=True)
 class SeqDigest:
     """The sequence number the sender holds for every source (-1 = none), as the immutable
-    bytes of an int64 array, and the sender's neighbours (whom its relays reach)."""
+    bytes of an int64 array, the sender's neighbours (whom its relays reach), and the
+    finality roots it knows to have crashed (ascending; repeated here so that a lost
+    :class:`RootDown` is repaired)."""
 
     data: bytes
     neighbours: tuple[int, ...] = ()
+    down: tuple[int, ...] = ()
 
     def seqs(self) -> np.ndarray:
         """The sequence numbers as an array."""
@@ -67,3 +70,11 @@ class Final:
     """Finality wave ``k`` succeeded: every view is the same permutation for good."""
 
     k: int
+
+
+@dataclass(frozen=True, slots=True)
+class RootDown:
+    """The finality roots ``robots`` (ascending) are presumed crashed: the next robot by id
+    takes over the finality waves. Each robot relays it once, when it learns something new."""
+
+    robots: tuple[int, ...]

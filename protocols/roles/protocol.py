@@ -30,6 +30,13 @@ Default design (robust):
   permutation with that digest. All yes means every view was the same permutation and
   nobody held a newer claim, so it can never change: the root floods ``Final`` and robots
   act on their roles.
+* **Root takeover**: a robot that presumes the finality root crashed (its neighbour, silent
+  for ``silence`` seconds) floods :class:`RootDown`, and digests repeat what is known to be
+  down. Every robot takes as root the first robot by id, from ``root`` on, not known to be
+  down; the successor's waves are numbered ``n + j / (N + 1)`` for robot ``j``, above every
+  wave it took part in and distinct from any other successor's, so two robots that
+  briefly both believe they are root cannot both succeed on the same wave number (the
+  newer wave takes the robots over and fails the older one).
 
 A claim is made once, as an immutable :data:`Entry`: views and relayed copies share it.
 The periodic work runs on timers rather than on the control tick: a robot gossips every
@@ -56,10 +63,10 @@ from protocols.blocks.announce import Announce
 from protocols.blocks.echo_wave import EchoWave
 from protocols.blocks.reliable import ReliableLinks
 from protocols.blocks.silence import SilenceWatch
-from protocols.roles.messages import Claim, ClaimBatch, Entry, Final, SeqDigest
+from protocols.roles.messages import Claim, ClaimBatch, Entry, Final, RootDown, SeqDigest
 from swarm_des.validate import check_fields
 
-__all__ = ["Claim", "ClaimBatch", "Final", "RolesParams", "RolesRobot", "SeqDigest"]
+__all__ = ["Claim", "ClaimBatch", "Final", "RolesParams", "RolesRobot", "RootDown", "SeqDigest"]
 
 _Split = tuple[tuple[int, ...], tuple[int, ...]]
 
@@ -91,7 +98,7 @@ class RolesParams:
     wave_backoff : float
         Wait this long after a failed wave.
     root : int
-        The robot that starts finality waves.
+        The robot that starts finality waves (while it is not presumed crashed).
     silence : float
         A neighbour silent this long (seconds; digests come every ``gossip`` periods) is
         presumed crashed (:class:`protocols.blocks.silence.SilenceWatch`): no more relays to it,
@@ -177,6 +184,8 @@ class RolesRobot(Protocol):
         self._changed_at = 0.0
         self._next_wave = 0.0
         self._flush_armed = False  # whether the "flush" timer is pending
+        self.root = params.root  # who we believe starts the finality waves
+        self._down: set[int] = set()  # finality roots known to have crashed
         self.news = Announce()  # the final assignment, told to every neighbour
         self._period = 0.0  # the control period, and the digests' (set at start)
         self._gossip_every = 0.0
@@ -327,6 +336,8 @@ class RolesRobot(Protocol):
             self.news.heard_from(sender)
             if not self.final:
                 self._finish(ctx)
+        elif isinstance(msg, RootDown):
+            self._learn_down(ctx, msg.robots)
         else:
             payload = self.links.receive(ctx, sender, msg)
             if payload is not None:
@@ -377,7 +388,7 @@ class RolesRobot(Protocol):
                 if h + 1 < dist[entry[0]]:
                     dist[entry[0]] = h + 1
             nd = self._no_dist
-        for entry, h in zip(msg.entries, msg.hops):  # equal lengths: ClaimBatch's contract
+        for entry, h in zip(msg.entries, msg.hops, strict=True):
             s, q, r, _ = entry
             if h < nd[s]:
                 nd[s] = h
@@ -515,13 +526,14 @@ class RolesRobot(Protocol):
         if self.final:
             busy = busy or not self.news.known_around(self.neighbours)
         else:
-            busy = busy or self.me == self.params.root
+            busy = busy or self.me == self.root
         if busy and not ctx.has_timer("pulse"):
             ctx.set_timer("pulse", self._period)
 
     # -- anti-entropy -------------------------------------------------------------------
     def _gossip(self, ctx: Context) -> None:
-        ctx.broadcast(SeqDigest(self._digest_bytes(), self.neighbours))
+        down = tuple(sorted(self._down)) if self._down else ()
+        ctx.broadcast(SeqDigest(self._digest_bytes(), self.neighbours, down))
 
     def _digest_bytes(self) -> bytes:
         if self._seq_bytes is None:
@@ -535,6 +547,8 @@ class RolesRobot(Protocol):
         self.wave.drop(ctx, j)
         self.links.forget(j)
         ctx.record("presumed_crashed", neighbour=j)
+        if j == self.root:
+            self._learn_down(ctx, (j,))
         self._arm_pulse(ctx)
 
     def _set_neighbours(self, nbs: tuple[int, ...]) -> None:
@@ -549,6 +563,8 @@ class RolesRobot(Protocol):
     def _on_digest(self, ctx: Context, sender: int, msg: SeqDigest) -> None:
         if self.params.reference:
             return
+        if msg.down:
+            self._learn_down(ctx, msg.down)
         if self._their_nbs.get(sender) != msg.neighbours:
             self._their_nbs[sender] = msg.neighbours
             self._clear_splits()
@@ -560,6 +576,30 @@ class RolesRobot(Protocol):
             newer = [s for s in newer if held[s] <= settled]
         if newer:
             ctx.send(sender, self._batch(newer, answer=True))
+
+    # -- root takeover ------------------------------------------------------------------
+    def _learn_down(self, ctx: Context, robots: tuple[int, ...]) -> None:
+        """Note finality roots presumed crashed; pass the news on and move the root on."""
+        new = [j for j in robots if j not in self._down]
+        if not new or self.params.reference:
+            return
+        self._down.update(new)
+        n = len(self._count)
+        root = self.root
+        for _ in range(n):  # at most once round the ids (all down: keep the last root)
+            if root not in self._down:
+                break
+            root = (root + 1) % n
+            if root in self.silence.dropped:
+                self._down.add(root)  # we presume it crashed already: it is down too
+        down = tuple(sorted(self._down))
+        ctx.broadcast(RootDown(down))  # once per robot per news: a flood; digests repair
+        if root != self.root:
+            self.root = root
+            ctx.record("root", root=root, down=down)
+            if root == self.me:
+                self._next_wave = ctx.now  # a wave as soon as the view is quiet
+                self._arm_pulse(ctx)
 
     # -- finality -----------------------------------------------------------------------
     @property
@@ -573,11 +613,24 @@ class RolesRobot(Protocol):
 
     def _maybe_start_wave(self, ctx: Context) -> None:
         p = self.params
-        if self.me != p.root or p.reference or self.wave.active or ctx.now < self._next_wave:
+        if self.me != self.root or p.reference or self.wave.active or ctx.now < self._next_wave:
             return
         quiet = max(p.quiet, p.quiet_hop * max(self._dist))
         if self.complete and ctx.now - self._changed_at >= quiet:
-            self.wave.start(ctx, self.wave.k + 1, self.digest())
+            self.wave.start(ctx, self._next_wave_number(), self.digest())
+
+    def _next_wave_number(self) -> int | float:
+        """The number of our next wave: above every wave we took part in.
+
+        The first root numbers its waves 1, 2, ...; a successor ``j`` uses
+        ``n + j / (N + 1)`` with ``n`` the next whole number, so that two successors never
+        share a wave number (they may both believe they are root until the news of a
+        crash has spread).
+        """
+        k = self.wave.k
+        if self.me == self.params.root:
+            return k + 1
+        return math.floor(max(k, 0)) + 1 + self.me / (len(self._count) + 1)
 
     def _vote(self, ctx: Context, k: int, digest: Any) -> bool:
         return self.complete and self.digest() == digest

@@ -1,0 +1,111 @@
+"""A crash of the role assignment's finality root is taken over (issue 15).
+
+The root (robot 0) starts the finality waves. When it crashes, its neighbours presume it
+crashed after ``silence`` seconds, flood the news, and the next robot by id takes the waves
+over: the live robots still end one-to-one with consistent views, every one final.
+"""
+
+from __future__ import annotations
+
+import networkx as nx
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from protocols.roles.protocol import RolesParams
+from protocols.roles.run import run_roles_sim
+from swarm_des.config import Crash, FaultConfig, RadioConfig
+from swarm_des.networks import load_network, place_network
+from swarm_des.testing import placements
+from tests.protocols.kit_props import roles_outcome
+
+UNTIL = 60.0
+
+
+@pytest.fixture(scope="module")
+def pl30():
+    return place_network(load_network("30-1"))
+
+
+def _crashed(pl, crashes, *, seed=0, loss=0.0, params=None, until=UNTIL):
+    faults = FaultConfig(crashes=tuple(Crash(robot=r, time=t) for r, t in crashes))
+    cfg = pl.swarm_config(awake=True, faults=faults, radio=RadioConfig(loss=loss))
+    return run_roles_sim(pl, params or RolesParams(), seed=seed, config=cfg, until=until)
+
+
+def _roots(result):
+    return [e.get("root") for e in result.trace if e.kind == "root"]
+
+
+def _first_wave_end(pl, seed):
+    _, _, clean = run_roles_sim(pl, RolesParams(), seed=seed)
+    return min(e.time for e in clean.trace if e.kind == "wave")
+
+
+@pytest.mark.parametrize("moment", ["early", "settling", "mid-wave"])
+def test_a_crashed_finality_root_is_taken_over(pl30, moment):
+    # early: just after it spoke; settling: while claims still move; mid-wave: while its
+    # first finality wave is out (its echoes are still on their way back)
+    crash_at = {"early": 0.05, "settling": 0.3, "mid-wave": _first_wave_end(pl30, 0) - 0.01}
+    summary, _, result = _crashed(pl30, [(0, crash_at[moment])], loss=0.05)
+    assert summary["crashed"] == 1
+    assert summary["bijection"] and summary["views_consistent"], summary
+    assert summary["finished"], summary
+    assert summary["final_time"] < crash_at[moment] + 3.0 + 3.0  # silence + slack
+    # every live robot moved its root to robot 1, the next id, and robot 1 ran the wave
+    roots = _roots(result)
+    assert len(roots) == 29 and set(roots) == {1}
+    waves = [e for e in result.trace if e.kind == "wave" and e.time > crash_at[moment]]
+    assert waves and {e.robot for e in waves} == {1} and waves[-1].get("ok")
+
+
+def test_without_the_takeover_the_root_crash_blocks_finality(pl30):
+    # the test above can fail: with no crash detection nobody takes over and nobody is final
+    summary, _, result = _crashed(pl30, [(0, 0.3)], params=RolesParams(silence=0.0), until=10.0)
+    assert not summary["finished"]
+    assert _roots(result) == []
+
+
+def test_the_successor_crashed_too_then_the_next_takes_over():
+    # robot 1 crashes first (no root then: only its neighbours note it), robot 0 later;
+    # the news of 0 moves the root to 1, which robot 1's neighbours know is down as well
+    pl = place_network(load_network("50-1"))
+    rest = pl.graph.copy()
+    rest.remove_nodes_from([0, 1])
+    assert nx.is_connected(rest)  # else robots cut off from robot 2 could not finish
+    summary, _, result = _crashed(pl, [(1, 0.3), (0, 1.0)], seed=2)
+    assert summary["crashed"] == 2
+    assert summary["bijection"] and summary["views_consistent"] and summary["finished"], summary
+    assert _roots(result)[-1] == 2
+    assert {e.robot for e in result.trace if e.kind == "wave" and e.time > 1.0} == {2}
+
+
+def test_no_crash_no_takeover(pl30):
+    summary, _, result = run_roles_sim(pl30, RolesParams(), seed=3)
+    assert summary["finished"]
+    assert _roots(result) == []
+    assert summary["messages_by_kind"]["by_kind"].get("RootDown") is None
+
+
+@pytest.mark.slow
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    pl=placements(("trigrid", "geometric"), min_size=3, max_size=40),
+    seed=st.integers(0, 2**16),
+    crash_at=st.floats(0.02, 2.5),
+    loss=st.sampled_from((0.0, 0.05, 0.1)),
+)
+def test_property_a_root_crash_at_any_moment_still_ends_one_to_one(pl, seed, crash_at, loss):
+    # on any network that the crash leaves connected, at any moment of the run
+    rest = pl.graph.copy()
+    rest.remove_node(0)
+    assume(nx.is_connected(rest))
+    out = roles_outcome(
+        pl,
+        seed=seed,
+        params=RolesParams(),
+        radio=RadioConfig(loss=loss),
+        faults=FaultConfig(crashes=(Crash(robot=0, time=crash_at),)),
+        until=UNTIL,
+    )
+    assert out.message is None, out.message
