@@ -334,8 +334,16 @@ def prepare(argv: Sequence[str], reg: Registry | None = None) -> Prepared:
     if args.seed < 0:
         raise ConfigError(f"--seed: must be >= 0; got {args.seed}")
     until = getattr(args, "until", None)
-    if until is not None and not (math.isfinite(until) and until > 0):
-        raise ConfigError(f"--until: must be a finite time > 0 (every run ends); got {until!r}")
+    stall = getattr(args, "stall", None)  # the scenarios with a stall detector have --stall
+    if stall is not None and not (math.isfinite(stall) and stall > 0):
+        raise ConfigError(f"--stall: must be a finite time > 0; got {stall!r}")
+    if until is not None and not (until > 0 and (math.isfinite(until) or stall is not None)):
+        rule = (
+            "a time > 0 (inf: the stall detector ends the run)"
+            if stall
+            else "a finite time > 0 (every run ends)"
+        )
+        raise ConfigError(f"--until: must be {rule}; got {until!r}")
     return Prepared(name, reg.scenarios[name], args, tables, own)
 
 

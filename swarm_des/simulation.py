@@ -36,6 +36,7 @@ from swarm_des.resources import BYTES_PER_ROBOT, check_memory
 from swarm_des.rng import RngTree
 from swarm_des.robot import RobotContext
 from swarm_des.schedule import Schedule, ScheduleSource, load_schedule
+from swarm_des.stall import StallWatch
 from swarm_des.trace import JsonlWriter, Observer, RunResult, Snapshot, TraceEvent
 from swarm_des.world import World
 
@@ -267,6 +268,7 @@ class Simulation:
         stop_when: Callable[[Simulation], bool] | None = None,
         check_interval: float | None = None,
         progress: ProgressFn | None = None,
+        stall: StallWatch | None = None,
     ) -> RunResult:
         """Run until ``until``, until ``stop_when(sim)`` holds, or until nothing is left.
 
@@ -279,6 +281,10 @@ class Simulation:
             period). It may read everything; it must not change the run.
         progress : callable, optional
             ``progress(sim_time, wall_s)``, called about once per wall second.
+        stall : StallWatch, optional
+            Checked with ``stop_when``: ends the run with ``stop_reason: stalled`` once its
+            progress key has not changed for its time (:mod:`swarm_des.stall`). With it,
+            ``until`` may be infinite.
         """
         if until is not None and not until >= self.env.now:
             raise ConfigError(
@@ -288,10 +294,15 @@ class Simulation:
             self._check_horizon(until)
         self._run_token += 1
         token = self._run_token
-        if until is not None:
+        if until is not None and math.isfinite(until):
             self._stop_at(until, token)
-        if stop_when is not None:
-            self._check_loop(stop_when, check_interval or self.config.control_period, token)
+        elif until is not None and stall is None:
+            raise ConfigError(
+                "Simulation.run.until: an infinite run needs a stall detector (stall=); "
+                f"got {until!r}"
+            )
+        if stop_when is not None or stall is not None:
+            self._check_loop(stop_when, check_interval or self.config.control_period, token, stall)
         env, step = self.env, self.env.step
         events, start = 0, wallclock.perf_counter()
         next_report = start + 1.0
@@ -355,14 +366,20 @@ class Simulation:
         ScheduledEvent(self.env, until - self.env.now, stop, priority=URGENT)
 
     def _check_loop(
-        self, stop_when: Callable[[Simulation], bool], interval: float, token: int
+        self,
+        stop_when: Callable[[Simulation], bool] | None,
+        interval: float,
+        token: int,
+        stall: StallWatch | None = None,
     ) -> None:
         def check(_e: Any) -> None:
             self._housekeeping -= 1
             if token != self._run_token:
                 return
-            if stop_when(self):
+            if stop_when is not None and stop_when(self):
                 raise _Stop("stop_when")
+            if stall is not None and stall(self):
+                raise _Stop("stalled")
             self._housekeep(interval, check)
 
         self._housekeep(0.0, check)

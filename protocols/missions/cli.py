@@ -51,6 +51,13 @@ class FullScenario(Scenario):
             "--cycles", type=int, default=1, help="repeat the mission this many times (default 1)"
         )
         run_flags(parser, until=3000.0, snapshot=1.0)
+        parser.add_argument(
+            "--stall",
+            type=float,
+            default=300.0,
+            help="end the run as stalled after this many simulated seconds without progress "
+            "of any live robot (default 300 s); with it --until inf is accepted",
+        )
 
     def run(self, args: argparse.Namespace, env: ScenarioEnv) -> ScenarioRun:
         from protocols.missions.run import mission_config, run_mission
@@ -77,6 +84,7 @@ class FullScenario(Scenario):
             progress=env.progress,
             mission=self.mission,
             cycles=args.cycles,
+            stall=args.stall,
         )
         m = out.result.metrics
         summary = {
@@ -94,6 +102,7 @@ class FullScenario(Scenario):
             "loop_simple": out.simple,
             "sim_time": out.result.sim_time,
             "stop_reason": out.result.stop_reason,
+            **out.stall,
             "messages_sent": m["messages_sent"],
             "messages_lost": m["messages_lost"],
             "wall_s": round(out.result.wall_s, 3),

@@ -25,6 +25,7 @@ from protocols.rules.loop_measure import angle_errors, loop_cycle, loop_is_simpl
 from swarm_des.config import SwarmConfig
 from swarm_des.shapes import Shape
 from swarm_des.simulation import Simulation
+from swarm_des.stall import StallWatch
 from swarm_des.trace import RunResult
 
 #: Stage lists of the missions by name.
@@ -64,6 +65,32 @@ class MissionWatch:
             if name not in self.first and self._holds(sim, robots, k, name):
                 self.first[name] = sim.now
         return all(r.finished for r in robots)
+
+    def progress(self, sim: Simulation) -> tuple[Any, ...]:
+        """The stall detector's key: what counts as progress of every live robot.
+
+        A robot's stage index and whether it started it, and within the stage what only
+        moves forward when the stage does: the loop links of a robot on the loop (a free
+        robot's wandering and climbing come and go without progress), the phase of a
+        reshaping robot, the state label of the other stages (votes, roles, groups).
+        """
+        key: list[Any] = []
+        for r, ctx in zip(sim.protocols, sim.robots, strict=True):
+            if ctx.crashed:
+                key.append(None)
+                continue
+            mark: Any = ctx.state
+            if r.inner is not None and r.started and r.kind == "loop":
+                st = r.inner.stage
+                mark = (st.left, st.right) if st.state in ("on-loop", "done") else None
+            key.append((r.index, r.started, mark))
+        return tuple(key)
+
+    def stalled_stage(self, sim: Simulation) -> str | None:
+        """The earliest stage a live robot has not finished (what the stall holds up)."""
+        live = [r for r, ctx in zip(sim.protocols, sim.robots, strict=True) if not ctx.crashed]
+        open_ = [r.index for r in live if not r.finished]
+        return self.plan.stages[min(open_)] if open_ else None
 
     def _holds(self, sim: Simulation, robots: list[MissionRobot], k: int, name: str) -> bool:
         # Each stage's global predicate over what every robot holds now, whether it is still
@@ -148,6 +175,7 @@ class MissionOutcome:
     order: list[int] = field(default_factory=list)
     by_role: list[int] = field(default_factory=list)  # by_role[k]: the robot of role k
     mission: str = "full"
+    stall: dict[str, Any] = field(default_factory=dict)  # the stall detector's report
 
 
 def run_mission(
@@ -162,6 +190,7 @@ def run_mission(
     mission: str = "full",
     observers: Sequence[Any] = (),
     cycles: int = 1,
+    stall: float = 300.0,
 ) -> MissionOutcome:
     """Run the ``full`` mission with the given shape options (all of ``N`` nodes).
 
@@ -184,6 +213,9 @@ def run_mission(
         Extra observers of the run (e.g. a benchmark's wall clock).
     cycles : int
         Repeat the mission this many times, each from where the last one ended.
+    stall : float
+        The stall limit: the run ends with ``stop_reason: stalled`` once no live robot has
+        made progress (:meth:`MissionWatch.progress`) for this many simulated seconds.
     """
     n = shapes[0].n
     if config is None:
@@ -198,8 +230,11 @@ def run_mission(
         )
     sim = Simulation(config, mission_factory(plan), seed=seed, observers=observers)
     watch = MissionWatch(plan)
-    result = sim.run(until=until, stop_when=watch, progress=progress)
-    return summarise(sim, plan, watch, result, mission)
+    stalls = StallWatch(watch.progress, stall, watch.stalled_stage)
+    result = sim.run(until=until, stop_when=watch, progress=progress, stall=stalls)
+    out = summarise(sim, plan, watch, result, mission)
+    out.stall = stalls.report()
+    return out
 
 
 def summarise(
