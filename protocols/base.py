@@ -124,7 +124,7 @@ class MissionMemory(t.Protocol):
 
     ``-1`` means "not learnt yet". ``plan`` is the mission's plan (stage parameters and the
     shape options' ``targets``); ``finish(**learnt)`` ends a stage that ends by its own wave,
-    storing what it learnt (``left``, ``right``, ``order``, ``role``).
+    storing what it learnt (``left``, ``right``, ``order``, ``role``, ``size``).
     """
 
     plan: Any
@@ -136,6 +136,7 @@ class MissionMemory(t.Protocol):
     offset: int
     left: int
     right: int
+    size: int  # robots on the loop (N minus the crashed ones; -1: N)
 
     def finish(self, **learnt: int) -> None: ...
 

@@ -27,6 +27,7 @@ class LoopBeacon:
     right: int
     right_role: int
     members: int  # bitmask of the loop's robot ids (grow-only)
+    dead: int = 0  # bitmask of the robots presumed crashed (grow-only; crash-stop faults)
 
 
 @dataclass(frozen=True, slots=True)

@@ -27,6 +27,19 @@ wave around the loop (:mod:`protocols.blocks.ring`); when the wave comes back ha
 robots, each of which had the sender as its left neighbour and no insertion in progress,
 every robot is on the loop in role order. After ``grace`` seconds of spacing it sends a
 ``done`` wave, on which every robot stops (and a mission starts reshaping).
+
+Crash repair (crash-stop faults). A loop robot whose neighbour's body it senses within radio
+range, but whose beacons it has not heard for ``silence`` (+ the founder's wave time-out, so
+that a neighbour which stopped on the ``done`` wave is never taken for crashed), presumes the
+neighbour crashed. The left side of the gap closes the loop: its new right neighbour is the
+one the crashed robot last beaconed, told by ``SetLeft`` (the right side accepts a ``SetLeft``
+that replaces its crashed left). A pair whose partner crashed dissolves. Presumed crashes
+spread in the beacons (a grow-only set), so the founder counts N minus the crashed robots. A
+robot that crashed before it ever joined is never heard by the loop: the founder presumes the
+robots it never counted crashed once the loop has not grown for ``absent`` seconds. The
+``done`` wave then renumbers the loop: each robot's new role is its position right of the
+founder and the wave carries the loop's size, so a mission reshapes to the shape for the
+robots that are left.
 """
 
 from __future__ import annotations
@@ -139,6 +152,14 @@ class LoopFormationParams:
         (a lost robot).
     rest_poll : float
         A loop robot standing still in the dead zone acts every this many seconds.
+    silence : float
+        A loop neighbour sensed within radio range but silent this long (plus the founder's
+        wave time-out, 2 + 0.1 N s) is presumed crashed; so is a pairing or insertion
+        partner that never answers for this long.
+    absent : float
+        The founder presumes the robots its loop never counted crashed once the loop has
+        not grown for this long (the longest wait between two joins was 18 s in the
+        seed-1 mission of 30 robots).
     """
 
     spacing: float = 0.52
@@ -159,13 +180,15 @@ class LoopFormationParams:
     poll: float = 0.15
     lost_pair: float = 5.0
     rest_poll: float = 0.2
+    silence: float = 3.0
+    absent: float = 60.0
 
     def __post_init__(self) -> None:
         check_fields(
             self,
             positive=(
                 "spacing", "beacon_period", "fresh", "crowd", "retry", "rto", "count_every",
-                "wander", "poll", "lost_pair", "rest_poll",
+                "wander", "poll", "lost_pair", "rest_poll", "silence", "absent",
             ),
             non_negative=("dead_zone", "k_lin", "k_bend", "side_margin", "grace", "wall_gain"),
             ranges=("disperse",),
@@ -222,12 +245,23 @@ class LoopFormer:
         self.set_left: tuple[int, int] | None = None
         self.relay = RingRelay("loop", self.params.rto)
         self._ticks = 0
+        self._nb_since: dict[int, float] = {}  # when each robot last became our neighbour
         self._last_rel: dict[int, tuple[float, float]] = {}
         self.formed_at: float | None = None
         self._wave_out: float | None = None  # when the outstanding counting wave started
         self._seen_partner = 0.0  # last time both loop neighbours were sensed
         self._last_beacon = -math.inf
         self._wave_limit = 2.0 + 0.1 * robots
+        # crash repair: robots presumed crashed (bitmask, grow-only), since when an
+        # unanswered partner has been asked, and the founder's growth clock
+        self.dead = 0
+        self._asked: dict[int, float] = {}
+        self._silence = self.params.silence + self._wave_limit
+        self._grown: tuple[int, float] = (0, 0.0)
+        #: what the ``done`` wave taught: the new role (position right of the founder) and
+        #: the loop's size (N minus the robots presumed crashed)
+        self.new_role = role
+        self.size = robots
 
     @property
     def hop_pending(self) -> bool:
@@ -266,7 +300,7 @@ class LoopFormer:
         self.left, self.right, self.right_role = left, right, right_role
         self.members = members | (1 << ctx.id) | (1 << left) | (1 << right)
         self.request = self.pair = None
-        self._seen_partner = ctx.now
+        self._seen_partner = self._nb_since[left] = self._nb_since[right] = ctx.now
         self._set(ctx, "on-loop")
         ctx.link(left)
         ctx.link(right)
@@ -325,8 +359,11 @@ class LoopFormer:
             self._count(ctx)
             return True
         if name == "loop:grace":
+            # the done wave renumbers the loop: it carries the size, its hop count the role
+            self.size = self.n - self.dead.bit_count()
+            self.new_role = 0
             self._switch_done(ctx)
-            self.relay.start(ctx, self.right, "done")
+            self.relay.start(ctx, self.right, "done", float(self.size))
             return True
         if name == self.relay.timer_name:
             self.relay.retransmit(ctx, self.right)
@@ -349,6 +386,7 @@ class LoopFormer:
         elif isinstance(msg, PairReq):
             self._on_pair_req(ctx, sender, msg)
         elif isinstance(msg, PairAck):
+            self._asked.pop(sender, None)
             if self.founder and self.state == "free":
                 self._join(ctx, sender, sender, msg.role, 0)
             elif self.founder and sender not in (self.left, self.right):
@@ -357,6 +395,7 @@ class LoopFormer:
         elif isinstance(msg, PairCancel):
             self._unpair(ctx, sender)
         elif isinstance(msg, PairNack):
+            self._asked.pop(sender, None)
             self.refused[sender] = ctx.now + 1.0
             if self.pair is not None and self.pair[0] == sender:
                 self.pair = None
@@ -428,6 +467,15 @@ class LoopFormer:
             if self.pair is not None and any(nb.id == self.pair[0] for nb in options)
             else min(options, key=lambda b: b.dist).id
         )
+        first = self._asked.setdefault(target, now)
+        if now - first >= self.params.silence:
+            # asked again and again and never answered: it crashed (a live robot answers
+            # with an ack or a nack); ask the others from now on
+            self.refused[target] = math.inf
+            self.dead |= 1 << target
+            self.pair = None
+            ctx.record("loop_crash_presumed", robot=target, left=-1, right=-1)
+            return
         self.pair = (target, now)
         ctx.send(target, PairReq(self.role))
 
@@ -445,7 +493,9 @@ class LoopFormer:
         seen = self.seen.get(robot)
         if seen is not None:
             b = seen.beacon
-            self.seen[robot] = _Seen(now, LoopBeacon(b.role, b.left, right, right_role, b.members))
+            self.seen[robot] = _Seen(
+                now, LoopBeacon(b.role, b.left, right, right_role, b.members, b.dead)
+            )
 
     def _tick_climbing(self, ctx: Context) -> None:
         sensed = {nb.id: nb for nb in ctx.sense()}
@@ -456,6 +506,16 @@ class LoopFormer:
                 self._set(ctx, "free")
                 self._keep_heading(ctx)
             return
+        seen = self.seen.get(self.key)
+        if seen is not None and ctx.now - seen.time >= self._silence:
+            # its body is here but it has stopped beaconing (and answering): it crashed;
+            # wander again
+            ctx.record("loop_key_lost", key=self.key)
+            self.key = -1
+            self.request = None
+            self._set(ctx, "free")
+            self._keep_heading(ctx)
+            return
         vx, vy = orbit_velocity(key.dx, key.dy, self.params.spacing, ctx.config.speed)
         ctx.set_velocity(vx, vy)
         if self.request is not None:
@@ -464,7 +524,6 @@ class LoopFormer:
                 self.request = (k, right, ctx.now)
                 ctx.send(k, InsertReq(self.role, right))
             return
-        seen = self.seen.get(self.key)
         if seen is None or seen.time < ctx.now - self.params.fresh:
             return
         b = seen.beacon
@@ -511,7 +570,9 @@ class LoopFormer:
     # -- on the loop ----------------------------------------------------------------------
     def _beacon(self, ctx: Context) -> None:
         self._last_beacon = ctx.now
-        ctx.broadcast(LoopBeacon(self.role, self.left, self.right, self.right_role, self.members))
+        ctx.broadcast(
+            LoopBeacon(self.role, self.left, self.right, self.right_role, self.members, self.dead)
+        )
 
     def _on_beacon(self, ctx: Context, sender: int, msg: LoopBeacon) -> None:
         self.seen[sender] = _Seen(ctx.now, msg)
@@ -522,11 +583,65 @@ class LoopFormer:
                 ctx.send(sender, PairCancel())  # it thinks it pairs with us: cancel was lost
         if self.state == "on-loop":
             self.members |= msg.members
+        if msg.dead & ~self.dead:
+            self.dead |= msg.dead
 
     def _tick_loop(self, ctx: Context) -> None:
         if ctx.now - self._last_beacon >= self.params.beacon_period:
             self._beacon(ctx)
+        if self._watch_neighbours(ctx):
+            if self.state != "on-loop":
+                return
         self._rest(ctx, self._steer_loop(ctx))
+
+    # -- crash repair ---------------------------------------------------------------------
+    def _watch_neighbours(self, ctx: Context) -> bool:
+        """Presume a silent neighbour crashed and close the loop around it; True if one was."""
+        now = ctx.now
+        limit = self._silence
+        for j in (self.right, self.left):
+            seen = self.seen.get(j)
+            last = max(seen.time if seen is not None else -math.inf, self._nb_since.get(j, now))
+            if now - last < limit:
+                continue
+            # silent: a crash only if its body is right here, within radio range (a live
+            # robot there would have been heard); an out-of-range neighbour is being sought
+            reach = ctx.config.comm_range
+            body = next((nb for nb in ctx.sense() if nb.id == j and nb.dist <= reach), None)
+            if body is None:
+                continue
+            self._presume_crashed(ctx, j, (body.dx, body.dy))
+            return True
+        return False
+
+    def _presume_crashed(self, ctx: Context, j: int, rel: tuple[float, float]) -> None:
+        self.dead |= 1 << j
+        self.refused[j] = math.inf
+        ctx.record("loop_crash_presumed", robot=j, left=self.left, right=self.right)
+        if self.left == self.right == j:  # our pair partner: the pair is gone
+            self.inserted.clear()
+            self.set_left = None
+            ctx.cancel_timer("loop:setleft")
+            self._unpair(ctx, j)
+            return
+        if j != self.right:
+            return  # the left side of the gap closes it: we wait for its SetLeft
+        seen = self.seen.get(j)
+        if seen is None:
+            return
+        b = seen.beacon
+        ctx.unlink(j)
+        self.right, self.right_role = b.right, b.right_role
+        if self.right != self.left:
+            ctx.link(self.right)
+        # the crashed robot's body is where its two neighbours last met it: head there
+        self._last_rel[self.right] = rel
+        self._nb_since[self.right] = ctx.now
+        self.inserted = {c: v for c, v in self.inserted.items() if v[0] != j}
+        self.set_left = (self.right, j)
+        ctx.send(self.right, SetLeft(ctx.id, j))
+        ctx.set_timer("loop:setleft", self.params.rto)
+        ctx.record("loop_bridge", dead=j, right=self.right)
 
     def _rest(self, ctx: Context, resting: bool) -> None:
         # A loop robot at rest looks around every rest_poll seconds instead of every tick:
@@ -616,6 +731,7 @@ class LoopFormer:
             if old != self.left:
                 ctx.unlink(old)
             self.right, self.right_role = winner, valid[winner]
+            self._nb_since[winner] = ctx.now
             self.members |= 1 << winner
             ctx.link(winner)
             ctx.send(winner, InsertAck(old, old_role))
@@ -635,6 +751,7 @@ class LoopFormer:
             if msg.left not in self._last_rel and msg.old in self._last_rel:
                 self._last_rel[msg.left] = self._last_rel[msg.old]
             self.left = msg.left
+            self._nb_since[msg.left] = ctx.now
             self.members |= 1 << msg.left
             ctx.link(msg.left)
             ctx.send(sender, SetLeftAck(msg.left))
@@ -648,15 +765,33 @@ class LoopFormer:
         # when it comes back, and around a long loop no wave would ever be read. A wave
         # that has not come back after a generous time is given up for a new one.
         outstanding = self._wave_out is not None and ctx.now - self._wave_out < self._wave_limit
+        if self.state == "on-loop":
+            self._presume_absent(ctx)
         if (
             self.state == "on-loop"
-            and self.members.bit_count() >= self.n
+            and (self.members | self.dead).bit_count() >= self.n
             and self.relay.pending is None
             and not outstanding
         ):
             self._wave_out = ctx.now
             self.relay.start(ctx, self.right, "count")
         ctx.set_timer("loop:count", self.params.count_every)
+
+    def _presume_absent(self, ctx: Context) -> None:
+        # The founder's growth clock: the robots it has counted (members or presumed
+        # crashed). A robot that crashed before it joined is never heard by the loop; once
+        # the loop has not grown for ``absent`` seconds, the founder presumes the robots it
+        # never counted crashed, and its next counting wave can close the loop without them.
+        counted = self.members | self.dead
+        if counted != self._grown[0]:
+            self._grown = (counted, ctx.now)
+            return
+        if counted.bit_count() >= self.n or ctx.now - self._grown[1] < self.params.absent:
+            return
+        missing = ((1 << self.n) - 1) & ~counted
+        self.dead |= missing
+        ids = [i for i in range(self.n) if missing >> i & 1]
+        ctx.record("loop_absent_presumed", robots=ids)
 
     def _consistent(self, sender: int) -> bool:
         return sender == self.left and self.set_left is None and not self.requests
@@ -668,7 +803,7 @@ class LoopFormer:
                 token.kind == "count"
                 and token.ok
                 and self._consistent(sender)
-                and token.hops + 1 == self.n
+                and token.hops + 1 == self.n - self.dead.bit_count()
                 and self.formed_at is None
             ):
                 self.formed_at = ctx.now
@@ -683,6 +818,8 @@ class LoopFormer:
                 RingToken(token.channel, token.origin, token.wave, token.kind, token.hops, 0.0, ok),
             )
         elif token.kind == "done":
+            if self.state != "done" and token.value >= 1:
+                self.new_role, self.size = token.hops, int(token.value)
             # The initiator has stopped (in a mission it has moved on and no longer acks this
             # stage's tokens), so the wave ends at its left neighbour.
             if self.right != token.origin:

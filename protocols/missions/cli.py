@@ -11,7 +11,7 @@ import numpy as np
 from protocols.reshape.cli import run_flags, shape_arg
 from swarm_des.errors import ConfigError
 from swarm_des.scenario import Scenario, ScenarioEnv, ScenarioRun
-from swarm_des.shapes import Shape, catalogue_names
+from swarm_des.shapes import Shape, catalogue_names, resample
 
 __all__ = ["FullScenario", "LoopFirstScenario"]
 
@@ -92,6 +92,7 @@ class FullScenario(Scenario):
             "seed": env.seed,
             "mission": self.mission,
             "completed": out.completed,
+            "robots_live": out.live,
             "shape": out.shape,
             "options": [s.name for s in shapes],
             "stage_times": out.stage_times,
@@ -155,6 +156,8 @@ def _mission_artifacts(out: Any, shapes: list[Shape], arena: tuple[float, float]
             return
         if out.shape is not None and out.order:
             shape = shapes[out.decided]
+            if len(out.by_role) != shape.n:  # robots crashed: the shape for the live ones
+                shape = Shape(shape.name, resample(shape.points, len(out.by_role)), shape.source)
             final = np.asarray(snaps[-1].positions)[out.by_role]
             err = out.final_angle_error
             write_shape_over_target(

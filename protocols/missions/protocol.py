@@ -47,9 +47,12 @@ observer records when each stage's global predicate first held (:mod:`protocols.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field, make_dataclass
 from typing import Any
+
+import numpy as np
 
 from protocols.aggregation.protocol import AggregationParams
 from protocols.aggregation.stage import AGGREGATE, AGGREGATE_LOOP
@@ -64,6 +67,7 @@ from protocols.reshape.stage import RESHAPE
 from protocols.roles.protocol import RolesParams
 from protocols.roles.stage import ORDER, RING_ROLES, ROLES
 from swarm_des.errors import ConfigError
+from swarm_des.shapes import interior_angles, resample
 
 __all__ = [
     "FULL",
@@ -159,6 +163,9 @@ class MissionPlan:
         Seed robots of aggregation (design parameter, as in the reference).
     settle : float
         Seconds a robot stands still after aggregation before sensing its network.
+    outlines : tuple of tuple of (float, float)
+        The shape options' nodes (design knowledge, as the targets): a loop that lost
+        robots to crashes resamples the decided shape to its size (:meth:`targets_for`).
     """
 
     targets: tuple[tuple[float, ...], ...]
@@ -171,6 +178,23 @@ class MissionPlan:
     loop: LoopFormationParams = field(default_factory=LoopFormationParams)
     reshape: ReshapeParams = field(default_factory=ReshapeParams)
     settle: float = 1.0
+    outlines: tuple[tuple[tuple[float, float], ...], ...] = field(default=(), compare=False)
+
+    def targets_for(self, option: int, size: int) -> tuple[float, ...]:
+        """Target angle of every role of shape ``option`` for a loop of ``size`` robots.
+
+        ``size`` below N (robots crashed) resamples the option's outline to that many nodes,
+        which every robot computes alike from the same design data; -1 or N: ``targets``.
+        """
+        targets = self.targets[option]
+        if size < 0 or size == len(targets):
+            return targets
+        if not self.outlines:
+            raise ConfigError(
+                f"MissionPlan.outlines: needed to reshape a loop of {size} robots "
+                f"(not {len(targets)}); got none"
+            )
+        return _resampled_angles(self.outlines[option], size)
 
     def envelopes(self) -> tuple[type, ...]:
         """The envelope class of every stage."""
@@ -178,6 +202,13 @@ class MissionPlan:
 
 
 _ENVELOPES: dict[tuple[str, ...], tuple[type, ...]] = {}
+
+
+@functools.lru_cache(maxsize=64)
+def _resampled_angles(outline: tuple[tuple[float, float], ...], size: int) -> tuple[float, ...]:
+    # A pure function of design data, cached because every robot of the loop asks it.
+    points = resample(np.array(outline, dtype=float), size)
+    return tuple(float(a) for a in interior_angles(points))
 
 
 class StageContext:
@@ -312,6 +343,7 @@ class MissionRobot(Protocol):
         self.order = -1
         self.offset = -1
         self.left = self.right = -1
+        self.size = -1  # robots on the loop, once loop formation has counted them
         self.started = False  # the current stage's on_start has run
         self.finished = False
         self.buffer: list[tuple[int, int, Any]] = []
@@ -377,7 +409,7 @@ class MissionRobot(Protocol):
         if spec.new_cycle:
             # a new cycle: the swarm restarts from where it is, knowing nothing yet
             self.decision = self.role = self.left = self.right = -1
-            self.order = self.offset = -1
+            self.order = self.offset = self.size = -1
         self.inner = spec.make(self)
         self.sctx = StageContext(ctx, index, self.wraps[index])
         ctx.resume_ticks()
@@ -518,6 +550,11 @@ def mission_factory(plan: MissionPlan) -> Any:
         return MissionRobot(plan, i)
 
     return factory
+
+
+def shape_outlines(shapes: Sequence[Any]) -> tuple[tuple[tuple[float, float], ...], ...]:
+    """``MissionPlan.outlines`` from :class:`~swarm_des.shapes.Shape` options."""
+    return tuple(tuple((float(x), float(y)) for x, y in s.points) for s in shapes)
 
 
 def shape_targets(shapes: Sequence[Any]) -> tuple[tuple[tuple[float, ...], ...], tuple[str, ...]]:

@@ -19,6 +19,7 @@ from protocols.missions.protocol import (
     MissionRobot,
     cycle_stages,
     mission_factory,
+    shape_outlines,
     shape_targets,
 )
 from protocols.rules.loop_measure import angle_errors, loop_cycle, loop_is_simple, roles_in_order
@@ -60,7 +61,8 @@ class MissionWatch:
         self.first: dict[str, float] = {}
 
     def __call__(self, sim: Simulation) -> bool:
-        robots: list[MissionRobot] = sim.protocols  # type: ignore[assignment]
+        # the crashed robots are out of the mission: the predicates are over the live ones
+        robots = _live(sim)
         for k, name in enumerate(self.plan.stages):
             if name not in self.first and self._holds(sim, robots, k, name):
                 self.first[name] = sim.now
@@ -121,11 +123,46 @@ class MissionWatch:
                 loop_cycle([r.right for r in robots], 0), [r.role for r in robots], n
             )
         if name == "loop":
+            if len(robots) < len(sim.robots):
+                return _live_loop_formed(robots, k)
             return loop_formed([_LoopView(r, k) for r in robots], [r.role for r in robots])
         if name == "reshape":
             err = _angle_errors(sim, robots, self.plan)
             return float(err.max()) < self.plan.reshape.threshold
         return False
+
+
+def _live(sim: Simulation) -> list[MissionRobot]:
+    """The protocols of the robots that have not crashed (observer side)."""
+    return [p for p, ctx in zip(sim.protocols, sim.robots, strict=True) if not ctx.crashed]
+
+
+def _live_loop_formed(robots: list[MissionRobot], k: int) -> bool:
+    """One loop of all live robots, consistent both ways, roles rising with one wrap."""
+    views = {r.robot_id: _LoopView(r, k) for r in robots}
+    if any(v.state not in ("on-loop", "done") for v in views.values()):
+        return False
+    if any(views.get(v.right) is None or views[v.right].left != i for i, v in views.items()):
+        return False
+    cycle = _live_cycle({i: v.right for i, v in views.items()})
+    if len(cycle) != len(views):
+        return False
+    # roles before the done wave renumbered them (a gap where a robot crashed), or after
+    by_id = {r.robot_id: r for r in robots}
+    roles = [by_id[i].role if by_id[i].index != k else by_id[i].inner.stage.role for i in cycle]
+    return sum(b < a for a, b in zip(roles, roles[1:] + roles[:1], strict=True)) == 1
+
+
+def _live_cycle(right: dict[int, int]) -> list[int]:
+    """Walk right from the smallest live id until the walk closes (or leaves the live set)."""
+    if not right:
+        return []
+    start = min(right)
+    seen, node = [start], right[start]
+    while node != start and node in right and node not in seen:
+        seen.append(node)
+        node = right[node]
+    return seen if node == start else []
 
 
 def _decision(r: MissionRobot, k: int) -> int:
@@ -153,11 +190,37 @@ class _LoopView:
             self.state, self.left, self.right = "done", r.left, r.right
 
 
+def _target(plan: MissionPlan, r: MissionRobot) -> float:
+    # while reshaping, the stage's own role and size (a resize wave may have renumbered it)
+    if r.kind == "reshape" and r.inner is not None:
+        st = r.inner.stage
+        return float(st.targets[st.role])
+    return plan.targets_for(max(r.decision, 0), r.size)[r.role]
+
+
 def _angle_errors(sim: Simulation, robots: list[MissionRobot], plan: MissionPlan) -> np.ndarray:
-    targets = np.array([plan.targets[max(r.decision, 0)][r.role] for r in robots])
-    return angle_errors(
-        sim.world.positions(sim.now), [r.left for r in robots], [r.right for r in robots], targets
-    )
+    targets = np.array([_target(plan, r) for r in robots])
+    pos = sim.world.positions(sim.now)
+    left, right = [_side(r, "left") for r in robots], [_side(r, "right") for r in robots]
+    if len(robots) < len(sim.robots):
+        # crashed robots: the live ones renumbered (a neighbour that is not live: no angle)
+        at = {r.robot_id: k for k, r in enumerate(robots)}
+        if any(i not in at for i in left + right):
+            return np.full(len(robots), np.inf)
+        return angle_errors(
+            pos[[r.robot_id for r in robots]],
+            [at[i] for i in left],
+            [at[i] for i in right],
+            targets,
+        )
+    return angle_errors(pos, left, right, targets)
+
+
+def _side(r: MissionRobot, side: str) -> int:
+    # while reshaping, the stage's own neighbours (a bridge may have replaced one)
+    if r.kind == "reshape" and r.inner is not None:
+        return int(getattr(r.inner.stage, side))
+    return int(getattr(r, side))
 
 
 @dataclass
@@ -176,6 +239,7 @@ class MissionOutcome:
     by_role: list[int] = field(default_factory=list)  # by_role[k]: the robot of role k
     mission: str = "full"
     stall: dict[str, Any] = field(default_factory=dict)  # the stall detector's report
+    live: int = 0  # robots that did not crash
 
 
 def run_mission(
@@ -227,6 +291,7 @@ def run_mission(
             names=names,
             stages=cycle_stages(_MISSIONS[mission], cycles),
             seeds=choose_seeds(n, seed_fraction, seed),
+            outlines=shape_outlines(shapes),
         )
     sim = Simulation(config, mission_factory(plan), seed=seed, observers=observers)
     watch = MissionWatch(plan)
@@ -244,8 +309,12 @@ def summarise(
     result: RunResult,
     mission: str = "full",
 ) -> MissionOutcome:
-    """Measure the end state and collect the stage times from the trace."""
-    robots: list[MissionRobot] = sim.protocols  # type: ignore[assignment]
+    """Measure the end state and collect the stage times from the trace.
+
+    Crashed robots are out of the mission: it is complete when every live robot finished,
+    in one simple loop in role order, at the shape for as many robots as are live.
+    """
+    robots = _live(sim)
     n = len(robots)
     finished = all(r.finished for r in robots)
     decisions = {r.decision for r in robots}
@@ -253,10 +322,9 @@ def summarise(
     err: float | None = None
     in_order = simple = False
     order: list[int] = []
-    if all(r.left >= 0 and r.right >= 0 and r.role >= 0 for r in robots):
-        right = [r.right for r in robots]
-        order = loop_cycle(right, 0)
-        in_order = roles_in_order(order, [r.role for r in robots], n)
+    if robots and all(r.left >= 0 and r.right >= 0 and r.role >= 0 for r in robots):
+        order = _live_cycle({r.robot_id: r.right for r in robots})
+        in_order = roles_in_order(order, {r.robot_id: r.role for r in robots}, n)
         pos = sim.world.positions(sim.now)
         simple = loop_is_simple(pos, order)
         if decided >= 0:
@@ -279,8 +347,9 @@ def summarise(
         stage_times=stage_times(result, plan, watch),
         result=result,
         order=order,
-        by_role=sorted(range(n), key=lambda i: robots[i].role) if in_order else [],
+        by_role=[r.robot_id for r in sorted(robots, key=lambda r: r.role)] if in_order else [],
         mission=mission,
+        live=n,
     )
 
 

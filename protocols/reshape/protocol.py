@@ -21,6 +21,16 @@ holding role 0:
 
 The gathered error is the *maximum since the last visit*, not a single sample, so a robot
 that moved out of tolerance between two waves is never missed.
+
+Crash repair (crash-stop faults). A robot whose wave hop to its right neighbour has gone
+unacknowledged for ``silence`` seconds while it senses that neighbour's body within radio
+range presumes it crashed. It moves to the body and broadcasts :class:`Bridge` until the
+robot that had the crashed one as its left answers (:class:`BridgeAck`); the two are then
+neighbours, and the held token goes on. When a wave comes back having visited fewer robots
+than the initiator's loop size, the initiator sends a ``resize`` wave carrying the new size:
+every robot takes its position right of the initiator as its role and the shape for that many
+robots as its targets (``resize``). If the crashed robot was the initiator, its right
+neighbour (which learns it from its role) takes over and counts the loop first (``size``).
 """
 
 from __future__ import annotations
@@ -33,6 +43,7 @@ from typing import Any
 from protocols.base import Context
 from protocols.blocks.ring import RingAck, RingRelay, RingToken
 from protocols.blocks.stage import StageProtocol
+from protocols.reshape.messages import Bridge, BridgeAck
 from protocols.rules.loop_geometry import circle_angle, seek_remembered, sma_feedback, wrap
 from swarm_des.validate import check_fields, fail, pair
 
@@ -83,6 +94,9 @@ class ReshapeParams:
     side_tolerance : float
         The stage also waits until every side is within this fraction of the spacing (0:
         angles only, as the reference), so the shape has its size as well as its angles.
+    silence : float
+        A right neighbour that has not acknowledged a wave hop for this long, while its
+        body is sensed within radio range, is presumed crashed.
     """
 
     spacing: float = 0.52
@@ -99,13 +113,14 @@ class ReshapeParams:
     wall_gain: float = 2.0
     wall_margin: float = 0.25
     side_tolerance: float = 0.1
+    silence: float = 2.0
 
     def __post_init__(self) -> None:
         check_fields(
             self,
             positive=(
                 "spacing", "gain", "threshold", "detect", "stretch_tolerance", "wave_gap", "rto",
-                "side_tolerance",
+                "side_tolerance", "silence",
             ),
             non_negative=("k_lin", "k_bend", "wall_gain", "wall_margin"),
             flags=("stretch",),
@@ -135,6 +150,9 @@ class LoopReshaper:
         stopped); a mission starts its next stage here.
     channel : str
         Wave channel name (distinct per stage in a mission).
+    resize : callable, optional
+        ``resize(m)``: the target angles for a loop of ``m`` robots (after crashes); without
+        it a loop that lost robots keeps its targets.
     """
 
     def __init__(
@@ -147,6 +165,7 @@ class LoopReshaper:
         *,
         on_done: Callable[[Context], None] | None = None,
         channel: str = "reshape",
+        resize: Callable[[int], Sequence[float]] | None = None,
     ) -> None:
         self.left, self.right, self.role = left, right, role
         self.targets = tuple(float(t) for t in targets)
@@ -161,6 +180,11 @@ class LoopReshaper:
         self._last = ((0.0, 0.0), (0.0, 0.0))
         self._wave_due = False
         self.initiator = role == 0
+        self.resize = resize
+        # crash repair: the crashed right neighbour being bridged, the unacknowledged hop
+        # (origin, wave) and since when
+        self.bridging: int | None = None
+        self._hop: tuple[tuple[int, int], float] | None = None
 
     # -- the stage's own state ------------------------------------------------------------
     @property
@@ -197,6 +221,9 @@ class LoopReshaper:
     def tick(self, ctx: Context) -> None:
         """Sense both neighbours and move along the SMA feedback."""
         if self.phase == "done":
+            return
+        if self.bridging is not None:
+            self._seek_body(ctx)
             return
         rel_l = rel_r = None
         for nb in ctx.sense():
@@ -245,6 +272,9 @@ class LoopReshaper:
 
     def message(self, ctx: Context, sender: int, msg: Any) -> bool:
         """Handle a wave token or ack; return whether the message belonged to this stage."""
+        if isinstance(msg, Bridge | BridgeAck):
+            self._on_bridge(ctx, sender, msg)
+            return True
         if not isinstance(msg, RingToken | RingAck) or msg.channel != self.relay.channel:
             return False
         token = self.relay.receive(ctx, sender, msg)
@@ -259,12 +289,91 @@ class LoopReshaper:
     def timer(self, ctx: Context, name: str, data: Any) -> bool:
         """Handle this stage's timers; return whether ``name`` was one of them."""
         if name == self.relay.timer_name:
-            self.relay.retransmit(ctx, self.right)
+            if self.bridging is None and not self._right_crashed(ctx):
+                self.relay.retransmit(ctx, self.right)
+            return True
+        if name == "reshape:bridge":
+            if self.bridging is not None and self.phase != "done":
+                ctx.broadcast(Bridge(self.bridging))
+                ctx.set_timer("reshape:bridge", self.params.rto)
             return True
         if name == "reshape:wave":
             self._start_wave(ctx)
             return True
         return False
+
+    # -- crash repair ---------------------------------------------------------------------
+    def _right_crashed(self, ctx: Context) -> bool:
+        """Presume the right neighbour crashed if it has not acknowledged our hop for long."""
+        pending = self.relay.pending
+        if pending is None:
+            self._hop = None
+            return False
+        key = (pending.origin, pending.wave)
+        if self._hop is None or self._hop[0] != key:
+            self._hop = (key, ctx.now - self.params.rto)  # first sent one time-out ago
+            return False
+        if ctx.now - self._hop[1] < self.params.silence:
+            return False
+        reach = ctx.config.comm_range
+        if not any(nb.id == self.right and nb.dist <= reach for nb in ctx.sense()):
+            return False  # out of range, not silent: it is being sought
+        dead = self.right
+        ctx.record("reshape_crash_presumed", robot=dead, role=self.role)
+        self.bridging = dead
+        self._hop = None
+        ctx.broadcast(Bridge(dead))
+        ctx.set_timer("reshape:bridge", self.params.rto)
+        return True
+
+    def _seek_body(self, ctx: Context) -> None:
+        # Go to the crashed robot's body: the robot right of it is one spacing beyond, so
+        # within radio range of it; our Bridge broadcasts reach it there.
+        self.error = self.window = math.inf  # no wave may end the stage meanwhile
+        body = next((nb for nb in ctx.sense() if nb.id == self.bridging), None)
+        if body is None or body.dist < 0.1 * self.params.spacing:
+            ctx.set_velocity(0.0, 0.0)
+            return
+        s = ctx.config.speed / body.dist
+        ctx.set_velocity(s * body.dx, s * body.dy)
+
+    def _on_bridge(self, ctx: Context, sender: int, msg: Bridge | BridgeAck) -> None:
+        if isinstance(msg, BridgeAck):
+            if self.bridging != msg.dead:
+                return
+            ctx.cancel_timer("reshape:bridge")
+            ctx.unlink(msg.dead)
+            self.bridging = None
+            self.right = sender
+            ctx.link(sender)
+            ctx.record("reshape_bridged", dead=msg.dead, right=sender)
+            if self.relay.pending is not None:
+                self.relay.retransmit(ctx, self.right)  # the held token goes on
+            return
+        if self.left == sender:
+            ctx.send(sender, BridgeAck(msg.dead))  # our first ack was lost
+            return
+        if self.left != msg.dead or self.phase == "done":
+            return
+        ctx.unlink(msg.dead)
+        self.left = sender
+        ctx.link(sender)
+        ctx.send(sender, BridgeAck(msg.dead))
+        ctx.record("reshape_bridged", dead=msg.dead, left=sender)
+        if (self.role - 1) % self.n == 0 and not self.initiator:
+            # the crashed robot was the initiator (role 0): take over and count the loop
+            self.initiator = True
+            self.role = 0
+            ctx.record("reshape_takeover", dead=msg.dead)
+            self.relay.start(ctx, self.right, "size", 0.0)
+
+    def _resized(self, ctx: Context, role: int, size: int) -> None:
+        if self.resize is None or size < 3:
+            return
+        self.role, self.n = role, size
+        self.targets = tuple(float(t) for t in self.resize(size))
+        self.window = None
+        ctx.record("reshape_resized", role=role, size=size)
 
     # -- waves ----------------------------------------------------------------------------
     def _fold(self) -> float:
@@ -284,6 +393,13 @@ class LoopReshaper:
             ctx.record("reshape_done", role=self.role, error=self.error)
 
     def _visit(self, ctx: Context, token: RingToken) -> None:
+        if self.initiator:
+            return  # a token of the initiator we took over from: it ends here
+        if token.kind in ("size", "resize"):
+            if token.kind == "resize":
+                self._resized(ctx, token.hops, int(token.value))
+            self.relay.forward(ctx, self.right, token)
+            return
         self._switch(ctx, token.kind)
         value = max(token.value, self._fold())
         # The initiator does not wait for its done wave (it has stopped, and in a mission
@@ -310,6 +426,16 @@ class LoopReshaper:
 
     def _wave_back(self, ctx: Context, token: RingToken) -> None:
         if token.kind == "done":
+            return
+        size = token.hops + 1
+        if token.kind == "resize":
+            ctx.set_timer("reshape:wave", self.params.wave_gap)
+            return
+        if self.resize is not None and (token.kind == "size" or size != self.n):
+            # the loop lost robots (or we took over and counted it): renumber it, and every
+            # robot takes the shape for its new size
+            self._resized(ctx, 0, size)
+            self.relay.start(ctx, self.right, "resize", float(size))
             return
         if token.kind != self.phase:  # pragma: no cover - only the initiator switches phases
             return

@@ -12,13 +12,20 @@ __all__ = ["RESHAPE"]
 
 def _make(memory: MissionMemory) -> StageProtocol:
     def done(ctx: Context) -> None:
-        memory.finish()
+        # a loop that lost robots while reshaping was bridged and renumbered (resize wave)
+        memory.finish(left=reshaper.left, right=reshaper.right, role=reshaper.role, size=reshaper.n)
 
     plan = memory.plan
-    targets = plan.targets[max(memory.decision, 0)]
-    return StageProtocol(
-        LoopReshaper(memory.left, memory.right, memory.role, targets, plan.reshape, on_done=done)
+    option = max(memory.decision, 0)
+    targets = plan.targets_for(option, memory.size)
+
+    def resize(size: int) -> tuple[float, ...]:
+        return plan.targets_for(option, size)
+
+    reshaper = LoopReshaper(
+        memory.left, memory.right, memory.role, targets, plan.reshape, on_done=done, resize=resize
     )
+    return StageProtocol(reshaper)
 
 
 RESHAPE = StageSpec(name="reshape", make=_make, spread="wave")
