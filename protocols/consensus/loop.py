@@ -102,6 +102,9 @@ class LoopRobot(ConsensusRobot):
         loop = replace(params, host_weight="one", push_majority=False, wave_quorum=1.0)
         super().__init__(loop, initial)
         self.left, self.right, self.order, self.roles = left, right, order, roles
+        #: who starts the termination waves: the designated root, until it is presumed
+        #: crashed; then its right neighbour (the one whose left it was) takes over
+        self.root = loop.root
 
     @property
     def role(self) -> int:
@@ -114,7 +117,21 @@ class LoopRobot(ConsensusRobot):
         return (self.left, self.right)
 
     def _may_lead_waves(self) -> bool:
-        return self.me == self.params.root  # arc counters elect no leader
+        return self.me == self.root  # arc counters elect no leader
+
+    def _drop(self, ctx: Context, j: int) -> None:
+        super()._drop(ctx, j)
+        if j == self.root and j == self.left:
+            # Only the root's right neighbour takes over, so there is one root again; its
+            # newer waves take over voters the old root's wave left frozen.
+            self.root = self.me
+            ctx.record("loop_root_takeover", dead=j)
+
+    def _readmit(self, ctx: Context, j: int) -> None:
+        super()._readmit(ctx, j)
+        if j == self.left and self.root == self.me and j == self.params.root:
+            self.root = j  # it was slow, not crashed: it leads again
+            ctx.record("loop_root_returned", root=j)
 
     def _fallback_allowed(self) -> bool:
         return True  # arc counts stop at d: the fallback is how loop waves start
@@ -123,11 +140,15 @@ class LoopRobot(ConsensusRobot):
         return ArcCounter(self.params.decisions, self.left, self.right, self.roles)
 
     def _rows(self, nbs: tuple[int, ...]) -> list[np.ndarray]:
-        lft = np.asarray(self._nb_msg[self.left].p, dtype=float)
-        rgt = np.asarray(self._nb_msg[self.right].p, dtype=float)
-        if self.roles:
-            return [rules.shift_left(lft), rules.shift_right(rgt)]
-        return [lft, rgt]
+        # nbs: the live loop neighbours (one of them is gone once presumed crashed: the
+        # loop is a chain from here)
+        rows = []
+        for j in nbs:
+            row = np.asarray(self._nb_msg[j].p, dtype=float)
+            if self.roles:
+                row = rules.shift_left(row) if j == self.left else rules.shift_right(row)
+            rows.append(row)
+        return rows
 
     def _agrees(self, j: int) -> bool:
         n, other = self.params.decisions, self._nb_group[j].decision

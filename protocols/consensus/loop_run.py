@@ -73,9 +73,9 @@ def run_loop_sim(
 
     sim = Simulation(cfg, factory, seed=seed, positions=positions)
     start = time.perf_counter()
-    result = sim.run(until=until, stop_when=lambda s: all(r.committed >= 0 for r in s.protocols))
+    result = sim.run(until=until, stop_when=lambda s: all(r.committed >= 0 for r in _live(s)))
     wall = time.perf_counter() - start
-    robots = sim.protocols
+    robots = _live(sim)  # a crashed robot never commits: agreement is among the live ones
     done = all(r.committed >= 0 for r in robots)
     values = {r.committed for r in robots}
     final = [r.role for r in robots] if roles else [r.committed for r in robots]
@@ -91,6 +91,12 @@ def run_loop_sim(
         "periods": None if math.isnan(commit_time) else float(commit_time / cfg.control_period),
         "messages_sent": result.metrics["messages_sent"],
         "stop_reason": result.stop_reason,
+        "crashed": n - len(robots),
         "wall_s": round(wall, 6),
     }
     return summary, sim, result
+
+
+def _live(sim: Any) -> list[LoopRobot]:
+    """The protocols of the robots that have not crashed (observer side)."""
+    return [p for p, ctx in zip(sim.protocols, sim.robots, strict=True) if not ctx.crashed]

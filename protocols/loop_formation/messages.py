@@ -28,6 +28,7 @@ class LoopBeacon:
     right_role: int
     members: int  # bitmask of the loop's robot ids (grow-only)
     dead: int = 0  # bitmask of the robots presumed crashed (grow-only; crash-stop faults)
+    founder: bool = False  # the sender counts the loop (role 0, or it took over)
 
 
 @dataclass(frozen=True, slots=True)

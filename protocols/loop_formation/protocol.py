@@ -262,6 +262,7 @@ class LoopFormer:
         #: the loop's size (N minus the robots presumed crashed)
         self.new_role = role
         self.size = robots
+        self._founder = role == 0
 
     @property
     def hop_pending(self) -> bool:
@@ -270,8 +271,8 @@ class LoopFormer:
 
     @property
     def founder(self) -> bool:
-        """Whether this robot founds the loop (role 0)."""
-        return self.role == 0
+        """Whether this robot founds and counts the loop (role 0, or it took over)."""
+        return self._founder
 
     @property
     def finished(self) -> bool:
@@ -494,7 +495,7 @@ class LoopFormer:
         if seen is not None:
             b = seen.beacon
             self.seen[robot] = _Seen(
-                now, LoopBeacon(b.role, b.left, right, right_role, b.members, b.dead)
+                now, LoopBeacon(b.role, b.left, right, right_role, b.members, b.dead, b.founder)
             )
 
     def _tick_climbing(self, ctx: Context) -> None:
@@ -571,7 +572,15 @@ class LoopFormer:
     def _beacon(self, ctx: Context) -> None:
         self._last_beacon = ctx.now
         ctx.broadcast(
-            LoopBeacon(self.role, self.left, self.right, self.right_role, self.members, self.dead)
+            LoopBeacon(
+                self.role,
+                self.left,
+                self.right,
+                self.right_role,
+                self.members,
+                self.dead,
+                self._founder,
+            )
         )
 
     def _on_beacon(self, ctx: Context, sender: int, msg: LoopBeacon) -> None:
@@ -618,6 +627,14 @@ class LoopFormer:
         self.dead |= 1 << j
         self.refused[j] = math.inf
         ctx.record("loop_crash_presumed", robot=j, left=self.left, right=self.right)
+        seen = self.seen.get(j)
+        if j == self.left and seen is not None and seen.beacon.founder and not self._founder:
+            # The founder crashed: the robot right of it takes over the counting (the
+            # done wave's renumbering then starts here, so the roles stay in loop order).
+            self._founder = True
+            ctx.record("loop_founder_takeover", dead=j)
+            if not ctx.has_timer("loop:count"):
+                ctx.set_timer("loop:count", self.params.count_every)
         if self.left == self.right == j:  # our pair partner: the pair is gone
             self.inserted.clear()
             self.set_left = None
@@ -626,7 +643,6 @@ class LoopFormer:
             return
         if j != self.right:
             return  # the left side of the gap closes it: we wait for its SetLeft
-        seen = self.seen.get(j)
         if seen is None:
             return
         b = seen.beacon

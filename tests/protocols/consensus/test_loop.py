@@ -82,3 +82,27 @@ def test_property_loop_roles_end_in_a_bijection(n, seed, latency, loss, duplicat
     cfg = place_loop(n).swarm_config(awake=True, radio=radio)
     summary, *_ = run_loop_sim(n, roles=True, seed=seed, ring=ring, config=cfg, until=300.0)
     assert summary["agreement"] and summary["bijection"], summary
+
+
+@pytest.mark.parametrize(("robot", "at"), [(0, 0.0), (0, 0.5), (0, 1.5), (4, 0.5)])
+def test_loop_decision_survives_a_crash_and_the_root_is_taken_over(robot, at):
+    # Robot 0 is the designated root. Before, a presumed-crashed loop neighbour made its
+    # neighbours' rule raise (KeyError on the dropped neighbour's row) and a crashed root
+    # left nobody to start waves. Now the loop is a chain around the crash, the root's
+    # right neighbour (robot 1) takes over, and every live robot commits one decision.
+    from swarm_des.config import Crash, FaultConfig
+
+    pl = place_loop(10)
+    cfg = pl.swarm_config(awake=True, faults=FaultConfig(crashes=(Crash(robot=robot, time=at),)))
+    summary, sim, result = run_loop_sim(
+        10, roles=False, decisions=3, seed=1, config=cfg, until=120.0
+    )
+    assert summary["crashed"] == 1 and summary["agreement"]
+    assert summary["stop_reason"] == "stop_when"
+    takeovers = [e for e in result.trace if e.kind == "loop_root_takeover"]
+    if robot == 0:
+        assert [e.robot for e in takeovers] == [1]
+        waves = [e for e in result.trace if e.kind == "wave" and e.get("ok")]
+        assert waves and waves[-1].robot == 1
+    else:
+        assert takeovers == []

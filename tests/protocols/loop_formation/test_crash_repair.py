@@ -1,0 +1,148 @@
+"""Crash repair in loop formation, on a fake context: who presumes a crash, and what it does."""
+
+from __future__ import annotations
+
+from protocols.blocks.ring import RingToken
+from protocols.loop_formation.protocol import (
+    LoopBeacon,
+    LoopFormer,
+    PairReq,
+    SetLeft,
+    SetLeftAck,
+)
+from swarm_des.testing import FakeContext
+from swarm_des.world import Neighbour
+
+N = 30
+#: the silence limit at N = 30: silence 3 s + the founder's wave time-out 2 + 0.1 N s
+LIMIT = 3.0 + 2.0 + 0.1 * N
+
+
+def nb(i: int, dx: float, dy: float) -> Neighbour:
+    return Neighbour(i, dx, dy, (dx * dx + dy * dy) ** 0.5)
+
+
+def on_loop(role: int, left: int, right: int, right_role: int, ctx: FakeContext) -> LoopFormer:
+    stage = LoopFormer(role, N)
+    stage.start(ctx)
+    stage._join(ctx, left, right, right_role, 0)
+    ctx.clear()
+    return stage
+
+
+def kinds(ctx: FakeContext) -> list[str]:
+    return [k for k, _ in ctx.records]
+
+
+def test_left_side_bridges_a_silent_right_neighbour_whose_body_it_senses() -> None:
+    ctx = FakeContext(id=1)
+    me = on_loop(5, 0, 2, 9, ctx)
+    me.message(ctx, 2, LoopBeacon(9, 1, 3, 12, 0b1111))  # 2's right is 3 (role 12)
+    ctx.now = LIMIT - 0.1
+    me.message(ctx, 0, LoopBeacon(4, 29, 1, 5, 0b1111))
+    ctx.neighbours = (nb(0, -0.5, 0.0), nb(2, 0.5, 0.0))
+    me.tick(ctx)
+    assert me.right == 2 and "loop_crash_presumed" not in kinds(ctx)  # not silent long enough
+    ctx.now = LIMIT + 0.1
+    me.message(ctx, 0, LoopBeacon(4, 29, 1, 5, 0b1111))
+    me.tick(ctx)
+    assert "loop_crash_presumed" in kinds(ctx) and "loop_bridge" in kinds(ctx)
+    assert (me.right, me.right_role) == (3, 12)
+    assert me.dead == 1 << 2
+    assert (3, SetLeft(1, 2)) in ctx.sent and "loop:setleft" in ctx.timers
+    assert 3 in ctx.links and 2 not in ctx.links
+    # the new right neighbour takes us as its left, as after an insertion
+    me.message(ctx, 3, SetLeftAck(1))
+    assert me.set_left is None
+
+
+def test_a_silent_neighbour_out_of_radio_range_is_sought_not_presumed_crashed() -> None:
+    ctx = FakeContext(id=1)
+    me = on_loop(5, 0, 2, 9, ctx)
+    me.message(ctx, 2, LoopBeacon(9, 1, 3, 12, 0))
+    ctx.now = 3 * LIMIT
+    me.message(ctx, 0, LoopBeacon(4, 29, 1, 5, 0))
+    ctx.neighbours = (nb(0, -0.5, 0.0), nb(2, 0.9, 0.0))  # sensed, but beyond radio range
+    ctx.config = ctx.config.__class__(robots=N, sensing_range=1.0)
+    me.tick(ctx)
+    assert me.right == 2 and me.dead == 0
+
+
+def test_right_side_takes_the_bridge_and_takes_over_from_a_crashed_founder() -> None:
+    ctx = FakeContext(id=2)
+    me = on_loop(1, 17, 3, 2, ctx)
+    me.message(ctx, 17, LoopBeacon(0, 20, 2, 1, 0, founder=True))
+    ctx.now = LIMIT + 0.1
+    me.message(ctx, 3, LoopBeacon(2, 2, 4, 3, 0))
+    ctx.neighbours = (nb(17, -0.5, 0.0), nb(3, 0.5, 0.0))
+    me.tick(ctx)
+    assert me.founder and "loop_founder_takeover" in kinds(ctx)
+    assert "loop:count" in ctx.timers
+    assert me.left == 17  # the left side of the gap closes it
+    me.message(ctx, 20, SetLeft(20, 17))
+    assert me.left == 20 and (20, SetLeftAck(20)) in ctx.sent
+
+
+def test_founder_counts_the_live_robots_and_the_done_wave_renumbers() -> None:
+    ctx = FakeContext(id=17)
+    f = on_loop(0, 29, 2, 1, ctx)
+    f.members = (1 << N) - 1
+    f.dead = 1 << 5
+    f._count(ctx)
+    token = next(m for _, m in ctx.sent if isinstance(m, RingToken))
+    assert token.kind == "count"
+    ctx.clear()
+    back = RingToken(token.channel, 17, token.wave, "count", N - 2, 0.0, True)
+    f.message(ctx, 29, back)  # visited N - 2 others: N - 1 live robots in all
+    assert f.formed_at is not None and "loop:grace" in ctx.timers
+    ctx.clear()
+    f.timer(ctx, "loop:grace", None)
+    done = next(m for _, m in ctx.sent if isinstance(m, RingToken))
+    assert done.kind == "done" and done.value == N - 1
+    assert (f.new_role, f.size) == (0, N - 1)
+    # a robot three hops right of the founder: new role 3 of N - 1
+    r = on_loop(4, 9, 11, 5, FakeContext(id=10))
+    rctx = FakeContext(id=10)
+    r.message(rctx, 9, RingToken(done.channel, 17, done.wave, "done", 2, done.value, True))
+    assert (r.new_role, r.size, r.finished) == (3, N - 1, True)
+
+
+def test_founder_presumes_never_counted_robots_crashed_after_the_absent_time() -> None:
+    ctx = FakeContext(id=17)
+    f = on_loop(0, 29, 2, 1, ctx)
+    f.members = ((1 << N) - 1) & ~(1 << 8)  # robot 8 never joined
+    f._count(ctx)
+    ctx.now = f.params.absent - 1.0
+    f._count(ctx)
+    assert f.dead == 0
+    ctx.now = f.params.absent + 1.0
+    f._count(ctx)
+    assert f.dead == 1 << 8
+    assert ("loop_absent_presumed", {"robots": [8]}) in ctx.records
+
+
+def test_climber_leaves_a_key_that_stopped_beaconing() -> None:
+    ctx = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0),))
+    c = LoopFormer(6, N)
+    c.start(ctx)
+    c.state, c.key = "climbing", 1
+    c.message(ctx, 1, LoopBeacon(5, 0, 2, 9, 0))
+    ctx.now = 1.0
+    c.tick(ctx)
+    assert c.state == "climbing"
+    ctx.now = LIMIT + 0.1  # its body is still there, but it is silent
+    c.tick(ctx)
+    assert c.state == "free" and c.key == -1 and "loop_key_lost" in kinds(ctx)
+
+
+def test_free_founder_stops_asking_a_robot_that_never_answers() -> None:
+    ctx = FakeContext(id=17, neighbours=(nb(4, 0.3, 0.0), nb(9, 0.6, 0.0)))
+    f = LoopFormer(0, N)
+    f.start(ctx)
+    f.state = "free"
+    for k in range(12):  # every retry period, for 3.3 s
+        ctx.now = 0.3 * k
+        f._ask_pair(ctx)
+    asked = [to for to, m in ctx.sent if isinstance(m, PairReq)]
+    assert set(asked) == {4, 9} and asked[-1] == 9  # gave up on 4, asks the next one
+    assert f.dead == 1 << 4
