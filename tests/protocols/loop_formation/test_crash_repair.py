@@ -11,23 +11,11 @@ from protocols.loop_formation.protocol import (
     SetLeftAck,
 )
 from swarm_des.testing import FakeContext
-from swarm_des.world import Neighbour
+from tests.protocols.loop_formation.test_protocol import nb, on_loop
 
 N = 30
 #: the silence limit at N = 30: silence 3 s + the founder's wave time-out 2 + 0.1 N s
 LIMIT = 3.0 + 2.0 + 0.1 * N
-
-
-def nb(i: int, dx: float, dy: float) -> Neighbour:
-    return Neighbour(i, dx, dy, (dx * dx + dy * dy) ** 0.5)
-
-
-def on_loop(role: int, left: int, right: int, right_role: int, ctx: FakeContext) -> LoopFormer:
-    stage = LoopFormer(role, N)
-    stage.start(ctx)
-    stage._join(ctx, left, right, right_role, 0)
-    ctx.clear()
-    return stage
 
 
 def kinds(ctx: FakeContext) -> list[str]:
