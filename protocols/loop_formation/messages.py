@@ -9,6 +9,8 @@ __all__ = [
     "InsertNack",
     "InsertReq",
     "LoopBeacon",
+    "LoopBridge",
+    "LoopBridgeAck",
     "PairAck",
     "PairCancel",
     "PairNack",
@@ -92,3 +94,20 @@ class SetLeftAck:
     """Acknowledges :class:`SetLeft`."""
 
     left: int
+
+
+@dataclass(frozen=True, slots=True)
+class LoopBridge:
+    """Broadcast by the left neighbour of a robot presumed crashed: whoever has ``dead`` as
+    its left neighbour, take the sender instead (it does not trust the crashed robot's last
+    beacon to name that robot: someone may have climbed in since)."""
+
+    dead: int
+
+
+@dataclass(frozen=True, slots=True)
+class LoopBridgeAck:
+    """The robot right of the crashed ``dead`` (role ``role``) took the sender as its left."""
+
+    dead: int
+    role: int

@@ -31,13 +31,16 @@ every robot is on the loop in role order. After ``grace`` seconds of spacing it 
 Crash repair (crash-stop faults). A loop robot whose neighbour's body it senses within radio
 range, but whose beacons it has not heard for ``silence`` (+ the founder's wave time-out, so
 that a neighbour which stopped on the ``done`` wave is never taken for crashed), presumes the
-neighbour crashed. The left side of the gap closes the loop: its new right neighbour is the
-one the crashed robot last beaconed, told by ``SetLeft`` (the right side accepts a ``SetLeft``
-that replaces its crashed left). A pair whose partner crashed dissolves. Presumed crashes
-spread in the beacons (a grow-only set), so the founder counts N minus the crashed robots. A
-robot that crashed before it ever joined is never heard by the loop: the founder presumes the
-robots it never counted crashed once the loop has not grown for ``absent`` seconds. The
-``done`` wave then renumbers the loop: each robot's new role is its position right of the
+neighbour crashed. The left side of the gap closes the loop: it drives to the body and
+broadcasts :class:`LoopBridge` until the robot that has the crashed one as its left takes it
+as its new left (:class:`LoopBridgeAck`); the crashed robot's last beacon is not trusted to
+name that robot, since someone may have climbed in since. If the crashed robot founded the
+loop, the robot right of it takes over the counting. A pair whose partner crashed dissolves.
+Presumed crashes spread in the beacons (a grow-only set), so the founder counts N minus the
+crashed robots. A robot that crashed before it ever joined is never heard by the loop: the
+founder presumes the robots it never counted crashed once the loop has not grown for
+``absent`` seconds. The ``done`` wave then renumbers the loop: each robot's new role is its
+position right of the
 founder and the wave carries the loop's size, so a mission reshapes to the shape for the
 robots that are left.
 """
@@ -57,6 +60,8 @@ from protocols.loop_formation.messages import (
     InsertNack,
     InsertReq,
     LoopBeacon,
+    LoopBridge,
+    LoopBridgeAck,
     PairAck,
     PairCancel,
     PairNack,
@@ -80,6 +85,8 @@ __all__ = [
     "InsertNack",
     "InsertReq",
     "LoopBeacon",
+    "LoopBridge",
+    "LoopBridgeAck",
     "LoopFormationParams",
     "LoopFormationProtocol",
     "LoopFormer",
@@ -105,6 +112,8 @@ _MESSAGES = (
     SetLeftAck,
     RingToken,
     RingAck,
+    LoopBridge,
+    LoopBridgeAck,
 )
 
 
@@ -255,6 +264,7 @@ class LoopFormer:
         # crash repair: robots presumed crashed (bitmask, grow-only), since when an
         # unanswered partner has been asked, and the founder's growth clock
         self.dead = 0
+        self.bridging: int | None = None  # our crashed right neighbour, until bridged
         self._asked: dict[int, float] = {}
         self._silence = self.params.silence + self._wave_limit
         self._grown: tuple[int, float] = (0, 0.0)
@@ -359,6 +369,11 @@ class LoopFormer:
         if name == "loop:count":
             self._count(ctx)
             return True
+        if name == "loop:bridge":
+            if self.bridging is not None and self.state == "on-loop":
+                ctx.broadcast(LoopBridge(self.bridging))
+                ctx.set_timer("loop:bridge", self.params.rto)
+            return True
         if name == "loop:grace":
             # the done wave renumbers the loop: it carries the size, its hop count the role
             self.size = self.n - self.dead.bit_count()
@@ -384,6 +399,8 @@ class LoopFormer:
                     self._on_token(ctx, sender, token)
             else:
                 return False
+        elif isinstance(msg, LoopBridge | LoopBridgeAck):
+            self._on_bridge(ctx, sender, msg)
         elif isinstance(msg, PairReq):
             self._on_pair_req(ctx, sender, msg)
         elif isinstance(msg, PairAck):
@@ -598,9 +615,12 @@ class LoopFormer:
     def _tick_loop(self, ctx: Context) -> None:
         if ctx.now - self._last_beacon >= self.params.beacon_period:
             self._beacon(ctx)
-        if self._watch_neighbours(ctx):
-            if self.state != "on-loop":
-                return
+        if self._watch_neighbours(ctx) and self.state != "on-loop":
+            return
+        if self.bridging is not None:
+            self._rest(ctx, False)
+            self._seek_body(ctx)
+            return
         self._rest(ctx, self._steer_loop(ctx))
 
     # -- crash repair ---------------------------------------------------------------------
@@ -609,6 +629,8 @@ class LoopFormer:
         now = ctx.now
         limit = self._silence
         for j in (self.right, self.left):
+            if self.dead >> j & 1:
+                continue  # presumed already: being bridged
             seen = self.seen.get(j)
             last = max(seen.time if seen is not None else -math.inf, self._nb_since.get(j, now))
             if now - last < limit:
@@ -642,22 +664,60 @@ class LoopFormer:
             self._unpair(ctx, j)
             return
         if j != self.right:
-            return  # the left side of the gap closes it: we wait for its SetLeft
-        if seen is None:
-            return
-        b = seen.beacon
-        ctx.unlink(j)
-        self.right, self.right_role = b.right, b.right_role
-        if self.right != self.left:
-            ctx.link(self.right)
-        # the crashed robot's body is where its two neighbours last met it: head there
-        self._last_rel[self.right] = rel
-        self._nb_since[self.right] = ctx.now
+            return  # the left side of the gap closes it: we wait for its LoopBridge
+        # We go to the crashed robot's body (its right neighbour is one spacing beyond it,
+        # so within radio range there) and ask whoever has it as its left to take us.
+        self.bridging = j
+        self.set_left = None
+        ctx.cancel_timer("loop:setleft")
         self.inserted = {c: v for c, v in self.inserted.items() if v[0] != j}
-        self.set_left = (self.right, j)
-        ctx.send(self.right, SetLeft(ctx.id, j))
-        ctx.set_timer("loop:setleft", self.params.rto)
-        ctx.record("loop_bridge", dead=j, right=self.right)
+        ctx.broadcast(LoopBridge(j))
+        ctx.set_timer("loop:bridge", self.params.rto)
+
+    def _on_bridge(self, ctx: Context, sender: int, msg: LoopBridge | LoopBridgeAck) -> None:
+        if isinstance(msg, LoopBridgeAck):
+            if self.bridging != msg.dead or self.state != "on-loop":
+                return
+            ctx.cancel_timer("loop:bridge")
+            ctx.unlink(msg.dead)
+            self.bridging = None
+            self.right, self.right_role = sender, msg.role
+            ctx.link(sender)
+            self.members |= 1 << sender
+            self._nb_since[sender] = ctx.now
+            ctx.record("loop_bridge", dead=msg.dead, right=sender)
+            return
+        if self.state not in ("on-loop", "done"):
+            return
+        if self.left == sender:
+            ctx.send(sender, LoopBridgeAck(msg.dead, self.role))  # our ack was lost
+        elif self.left == msg.dead:
+            if self.left != self.right:
+                ctx.unlink(msg.dead)
+            self.dead |= 1 << msg.dead
+            self.left = sender
+            ctx.link(sender)
+            self.members |= 1 << sender
+            self._nb_since[sender] = ctx.now
+            if msg.dead in self._last_rel:
+                self._last_rel[sender] = self._last_rel[msg.dead]
+            ctx.send(sender, LoopBridgeAck(msg.dead, self.role))
+
+    def _seek_body(self, ctx: Context) -> None:
+        # while bridging: drive to the crashed right neighbour's body
+        body = next((nb for nb in ctx.sense() if nb.id == self.bridging), None)
+        if body is None or body.dist < 0.1 * self.params.spacing:
+            ctx.set_velocity(0.0, 0.0)
+            return
+        s = ctx.config.speed / body.dist
+        vx, vy = s * body.dx, s * body.dy
+        ctx.set_velocity(vx, vy)
+        # dead reckoning: the midpoint last shared with the left neighbour moves the other
+        # way, so that a left neighbour out of range is sought where it is
+        if self.left in self._last_rel:
+            dt = ctx.config.control_period
+            x, y = self._last_rel[self.left]
+            self._last_rel[self.left] = (x - vx * dt, y - vy * dt)
 
     def _rest(self, ctx: Context, resting: bool) -> None:
         # A loop robot at rest looks around every rest_poll seconds instead of every tick:
@@ -725,7 +785,7 @@ class LoopFormer:
             return
         if self.state != "on-loop" or self.finished:
             return
-        if msg.right != self.right or self.set_left is not None:
+        if msg.right != self.right or self.set_left is not None or self.bridging is not None:
             ctx.send(sender, InsertNack(self.right, self.right_role))
             return
         self.requests[sender] = (msg.role, msg.right)
@@ -810,7 +870,12 @@ class LoopFormer:
         ctx.record("loop_absent_presumed", robots=ids)
 
     def _consistent(self, sender: int) -> bool:
-        return sender == self.left and self.set_left is None and not self.requests
+        return (
+            sender == self.left
+            and self.set_left is None
+            and not self.requests
+            and self.bridging is None
+        )
 
     def _on_token(self, ctx: Context, sender: int, token: RingToken) -> None:
         if token.origin == ctx.id:

@@ -335,7 +335,13 @@ class LoopReshaper:
             ctx.set_velocity(0.0, 0.0)
             return
         s = ctx.config.speed / body.dist
-        ctx.set_velocity(s * body.dx, s * body.dy)
+        vx, vy = s * body.dx, s * body.dy
+        ctx.set_velocity(vx, vy)
+        # dead reckoning: the midpoint last shared with the left neighbour moves the other
+        # way, so that a left neighbour out of range is sought where it is
+        dt = ctx.config.control_period
+        (lx, ly), last_r = self._last
+        self._last = ((lx - vx * dt, ly - vy * dt), last_r)
 
     def _on_bridge(self, ctx: Context, sender: int, msg: Bridge | BridgeAck) -> None:
         if isinstance(msg, BridgeAck):

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from protocols.blocks.ring import RingToken
 from protocols.loop_formation.protocol import (
+    InsertNack,
+    InsertReq,
     LoopBeacon,
+    LoopBridge,
+    LoopBridgeAck,
     LoopFormer,
     PairReq,
-    SetLeft,
-    SetLeftAck,
 )
 from swarm_des.testing import FakeContext
 from tests.protocols.loop_formation.test_protocol import nb, on_loop
@@ -34,14 +36,17 @@ def test_left_side_bridges_a_silent_right_neighbour_whose_body_it_senses() -> No
     ctx.now = LIMIT + 0.1
     me.message(ctx, 0, LoopBeacon(4, 29, 1, 5, 0b1111))
     me.tick(ctx)
-    assert "loop_crash_presumed" in kinds(ctx) and "loop_bridge" in kinds(ctx)
-    assert (me.right, me.right_role) == (3, 12)
+    assert "loop_crash_presumed" in kinds(ctx) and me.bridging == 2
     assert me.dead == 1 << 2
-    assert (3, SetLeft(1, 2)) in ctx.sent and "loop:setleft" in ctx.timers
-    assert 3 in ctx.links and 2 not in ctx.links
-    # the new right neighbour takes us as its left, as after an insertion
-    me.message(ctx, 3, SetLeftAck(1))
-    assert me.set_left is None
+    assert LoopBridge(2) in ctx.broadcasts and "loop:bridge" in ctx.timers
+    assert ctx.velocity[0] > 0  # it heads for the body
+    # no climber may take the slot meanwhile, and no counting wave passes
+    me.message(ctx, 7, InsertReq(6, 2))
+    assert (7, InsertNack(2, 9)) in ctx.sent and not me._consistent(0)
+    # robot 4 (not 3: someone climbed in after 2's last beacon) had 2 as its left
+    me.message(ctx, 4, LoopBridgeAck(2, 11))
+    assert (me.right, me.right_role, me.bridging) == (4, 11, None)
+    assert 4 in ctx.links and 2 not in ctx.links and "loop_bridge" in kinds(ctx)
 
 
 def test_a_silent_neighbour_out_of_radio_range_is_sought_not_presumed_crashed() -> None:
@@ -67,8 +72,12 @@ def test_right_side_takes_the_bridge_and_takes_over_from_a_crashed_founder() -> 
     assert me.founder and "loop_founder_takeover" in kinds(ctx)
     assert "loop:count" in ctx.timers
     assert me.left == 17  # the left side of the gap closes it
-    me.message(ctx, 20, SetLeft(20, 17))
-    assert me.left == 20 and (20, SetLeftAck(20)) in ctx.sent
+    me.message(ctx, 9, LoopBridge(5))  # not our left: ignored
+    assert me.left == 17
+    me.message(ctx, 20, LoopBridge(17))
+    assert me.left == 20 and (20, LoopBridgeAck(17, 1)) in ctx.sent
+    me.message(ctx, 20, LoopBridge(17))  # our ack was lost: again
+    assert ctx.sent[-1] == (20, LoopBridgeAck(17, 1))
 
 
 def test_founder_counts_the_live_robots_and_the_done_wave_renumbers() -> None:
