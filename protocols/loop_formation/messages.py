@@ -9,6 +9,8 @@ __all__ = [
     "InsertNack",
     "InsertReq",
     "LoopBeacon",
+    "LoopBridge",
+    "LoopBridgeAck",
     "PairAck",
     "PairCancel",
     "PairNack",
@@ -27,6 +29,8 @@ class LoopBeacon:
     right: int
     right_role: int
     members: int  # bitmask of the loop's robot ids (grow-only)
+    dead: int = 0  # bitmask of the robots presumed crashed (grow-only; crash-stop faults)
+    founder: bool = False  # the sender counts the loop (role 0, or it took over)
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,3 +94,20 @@ class SetLeftAck:
     """Acknowledges :class:`SetLeft`."""
 
     left: int
+
+
+@dataclass(frozen=True, slots=True)
+class LoopBridge:
+    """Broadcast by the left neighbour of a robot presumed crashed: whoever has ``dead`` as
+    its left neighbour, take the sender instead (it does not trust the crashed robot's last
+    beacon to name that robot: someone may have climbed in since)."""
+
+    dead: int
+
+
+@dataclass(frozen=True, slots=True)
+class LoopBridgeAck:
+    """The robot right of the crashed ``dead`` (role ``role``) took the sender as its left."""
+
+    dead: int
+    role: int

@@ -11,7 +11,7 @@ import numpy as np
 from protocols.reshape.cli import run_flags, shape_arg
 from swarm_des.errors import ConfigError
 from swarm_des.scenario import Scenario, ScenarioEnv, ScenarioRun
-from swarm_des.shapes import Shape, catalogue_names
+from swarm_des.shapes import Shape, catalogue_names, resample
 
 __all__ = ["FullScenario", "LoopFirstScenario"]
 
@@ -51,6 +51,13 @@ class FullScenario(Scenario):
             "--cycles", type=int, default=1, help="repeat the mission this many times (default 1)"
         )
         run_flags(parser, until=3000.0, snapshot=1.0)
+        parser.add_argument(
+            "--stall",
+            type=float,
+            default=300.0,
+            help="end the run as stalled after this many simulated seconds without progress "
+            "of any live robot (default 300 s); with it --until inf is accepted",
+        )
 
     def run(self, args: argparse.Namespace, env: ScenarioEnv) -> ScenarioRun:
         from protocols.missions.run import mission_config, run_mission
@@ -77,6 +84,7 @@ class FullScenario(Scenario):
             progress=env.progress,
             mission=self.mission,
             cycles=args.cycles,
+            stall=args.stall,
         )
         m = out.result.metrics
         summary = {
@@ -84,6 +92,7 @@ class FullScenario(Scenario):
             "seed": env.seed,
             "mission": self.mission,
             "completed": out.completed,
+            "robots_live": out.live,
             "shape": out.shape,
             "options": [s.name for s in shapes],
             "stage_times": out.stage_times,
@@ -94,6 +103,7 @@ class FullScenario(Scenario):
             "loop_simple": out.simple,
             "sim_time": out.result.sim_time,
             "stop_reason": out.result.stop_reason,
+            **out.stall,
             "messages_sent": m["messages_sent"],
             "messages_lost": m["messages_lost"],
             "wall_s": round(out.result.wall_s, 3),
@@ -146,6 +156,8 @@ def _mission_artifacts(out: Any, shapes: list[Shape], arena: tuple[float, float]
             return
         if out.shape is not None and out.order:
             shape = shapes[out.decided]
+            if len(out.by_role) != shape.n:  # robots crashed: the shape for the live ones
+                shape = Shape(shape.name, resample(shape.points, len(out.by_role)), shape.source)
             final = np.asarray(snaps[-1].positions)[out.by_role]
             err = out.final_angle_error
             write_shape_over_target(
