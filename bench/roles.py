@@ -7,7 +7,10 @@ claims is one message) and message copies beside CLAIM transmissions (lock-step)
 CPU seconds of both engines, and the goal's ratio: async / lock-step, of the medians, for wall
 and for CPU time. Both engines run one after the other in this process for every seed, so the
 ratios compare like with like even on a loaded machine; the CPU ratio is the steadier one
-when other processes share the cores.
+when other processes share the cores. ``floor x`` is what no protocol that sends these
+messages can beat: the CPU seconds the bare kernel takes to deliver the async run's median
+number of copies (every robot unicasting an empty message to each neighbour every tick, as
+the claim batches are unicasts, scaled to that count), over the lock-step CPU median.
 
 Networks are shipped names (``500-1``) or generated ones, ``gen:SIZE:SEED``
 (:func:`swarm_des.networks.generate_network`, as ``swarm-des network generate`` makes them).
@@ -18,15 +21,26 @@ Usage: python bench/roles.py [--seeds 5] [--networks 500-1,gen:500:1,gen:1000:1]
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import time
+from dataclasses import dataclass
+from typing import Any
 
+from protocols.base import Protocol
 from protocols.oracles.lockstep import legacy_rng, run_roles
 from protocols.roles.protocol import RolesParams
 from protocols.roles.run import run_roles_sim
 from swarm_des.config import RadioConfig
-from swarm_des.networks import TrigridNetwork, generate_network, load_network, place_network
+from swarm_des.networks import (
+    Placement,
+    TrigridNetwork,
+    generate_network,
+    load_network,
+    place_network,
+)
+from swarm_des.simulation import Simulation
 
 
 def network(spec: str) -> TrigridNetwork:
@@ -46,7 +60,8 @@ def main() -> None:
     head = (
         f"{'net':>11} | {'async per med':>13} {'max':>6} {'msgs med':>9} {'copies med':>10} "
         f"{'wall med':>8} {'cpu med':>7} {'ok':>5} | {'lock rnd med':>12} {'max':>4} "
-        f"{'transm med':>10} {'wall med':>8} {'cpu med':>7} | {'wall ratio':>10} {'cpu ratio':>9}"
+        f"{'transm med':>10} {'wall med':>8} {'cpu med':>7} | {'wall ratio':>10} {'cpu ratio':>9} "
+        f"{'floor x':>7}"
     )
     print(f"loss = {args.loss}; load average at start: {os.getloadavg()[0]:.2f}")
     print("ratio = async median / lock-step median (the goal is <= 1)")
@@ -76,15 +91,51 @@ def main() -> None:
             msgs.append(s["messages_sent"])
             copies.append(s["message_copies"])
             walls.append(s["wall_s"])
+        floor = _kernel_cpu(placement, med(copies))
         print(
             f"{name:>11} | {med(per):>13.1f} {max(per):>6.1f} {med(msgs):>9.0f} "
             f"{med(copies):>10.0f} {med(walls):>8.2f} {med(cpus):>7.2f} "
             f"{ok:>2}/{args.seeds:<2} | "
             f"{med(rounds):>12.1f} {max(rounds):>4} {med(trans):>10.0f} {med(lwalls):>8.2f} "
             f"{med(lcpus):>7.2f} | {med(walls) / med(lwalls):>10.2f} "
-            f"{med(cpus) / med(lcpus):>9.2f}",
+            f"{med(cpus) / med(lcpus):>9.2f} {floor / med(lcpus):>7.2f}",
             flush=True,
         )
+
+
+@dataclass(frozen=True, slots=True)
+class _Beat:
+    """The smallest message there is (the floor's payload)."""
+
+
+class _Unicaster(Protocol):
+    """Unicast a beat to every neighbour every tick, ignore what arrives: the kernel alone."""
+
+    def __init__(self) -> None:
+        self.neighbours: tuple[int, ...] = ()
+
+    def on_start(self, ctx: Any) -> None:
+        rc = ctx.config.comm_range
+        self.neighbours = tuple(nb.id for nb in ctx.sense() if nb.dist <= rc)
+
+    def on_tick(self, ctx: Any) -> None:
+        for k in self.neighbours:
+            ctx.send(k, _Beat())
+
+    def on_message(self, ctx: Any, sender: int, msg: Any) -> None:
+        return None
+
+
+def _kernel_cpu(placement: Placement, copies: float) -> float:
+    """CPU seconds the bare kernel takes to deliver ``copies`` unicast copies on ``placement``."""
+    cfg = placement.swarm_config(awake=True)
+    per_period = 2 * placement.graph.number_of_edges()  # a copy per neighbour per tick
+    until = cfg.control_period * (1.0 + math.ceil(copies / max(per_period, 1)))
+    sim = Simulation(cfg, lambda _i: _Unicaster(), seed=0, positions=placement.positions)
+    cpu = time.process_time()
+    sim.run(until=until)
+    cpu = time.process_time() - cpu
+    return cpu * copies / max(sim.radio.counters.delivered, 1)
 
 
 if __name__ == "__main__":
