@@ -12,9 +12,15 @@ import numpy as np
 from protocols.roles.protocol import RolesParams, RolesRobot
 from swarm_des.config import SwarmConfig
 from swarm_des.networks import Placement
+from swarm_des.resources import check_memory
 from swarm_des.simulation import Simulation
 
-__all__ = ["check_assignment", "run_roles_sim"]
+__all__ = ["BYTES_PER_VIEW_ENTRY", "check_assignment", "run_roles_sim"]
+
+#: Every robot holds a view of every robot's claim, so a run holds N * N view entries:
+#: peak resident memory grew by about 83 B per entry at N = 1,000 and 112 B at N = 2,000
+#: (bench/scale.py, generated networks), rounded up here. A refusal means "clearly too big".
+BYTES_PER_VIEW_ENTRY = 120
 
 
 def check_assignment(
@@ -63,6 +69,7 @@ def run_roles_sim(
     sim, result
     """
     cfg = config if config is not None else placement.swarm_config(awake=True)
+    check_memory("roles: view entries (N * N)", cfg.robots**2, BYTES_PER_VIEW_ENTRY)
 
     def factory(i: int) -> RolesRobot:
         return RolesRobot(params, None if preferences is None else preferences[i])

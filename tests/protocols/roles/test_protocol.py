@@ -150,3 +150,16 @@ def test_the_conflict_test_on_new_entries_finds_what_a_full_scan_finds(pl30, mon
         summary, *_ = run_roles_sim(pl30, RolesParams(), seed=seed, config=cfg)
         _ok(summary)
     assert misses == []
+
+
+def test_a_run_whose_views_cannot_fit_in_memory_is_refused(monkeypatch):
+    # N robots hold N * N view entries: refused before the first allocation, with the count
+    from swarm_des import resources
+    from swarm_des.errors import ConfigError
+
+    monkeypatch.setattr(resources, "available_memory", lambda: 1_000_000)
+    small = place_network(load_network("30-1"))  # 900 entries: about 108 kB
+    summary, *_ = run_roles_sim(small, RolesParams(), seed=0, until=0.1)
+    assert summary["robots"] == 30
+    with pytest.raises(ConfigError, match=r"roles: view entries \(N \* N\): 10000 needs"):
+        run_roles_sim(place_network(load_network("100-1")), RolesParams(), seed=0)
