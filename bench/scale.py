@@ -10,7 +10,8 @@ the machine fails at once with a clear line rather than swapping it.
 Prints, per run: wall and CPU seconds, simulated time, messages, peak memory and whether it
 succeeded (consensus: every live robot committed the same option; roles: one-to-one,
 consistent views, every robot final); then the least-squares exponent ``b`` of
-``wall ~ N**b`` per protocol over the successful sizes (the goal is b <= 1.5).
+``wall ~ N**b`` per protocol over the successful sizes (the goal is b <= 1.5), and the same
+for CPU seconds (on a loaded machine the wall exponent mostly measures the load).
 
 Usage: python bench/scale.py [--sizes 1000,2000,5000,10000] [--protocols consensus,roles]
        [--d 30] [--seed 1] [--until 3000] [--mem-limit 4] [--timeout 3600]
@@ -42,18 +43,29 @@ def child(protocol: str, size: int, seed: int, d: int, until: float) -> dict:
     """Run one protocol on one generated network; return its measurements."""
     placement = _network(size, seed)
     cpu = time.process_time()
+    last = [0.0]
+
+    def progress(sim_t: float, wall: float) -> None:  # to stderr: the parent shows the last
+        if wall >= last[0] + 30.0:
+            last[0] = wall
+            rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+            print(f"at sim {sim_t:.2f} s after {wall:.0f} s wall, {rss:.0f} MB", file=sys.stderr)
+            sys.stderr.flush()
+
     if protocol == "consensus":
         from protocols.consensus.protocol import ConsensusParams
         from protocols.consensus.run import run_consensus_sim
 
-        s, *_ = run_consensus_sim(placement, ConsensusParams(decisions=d), seed=seed, until=until)
+        s, *_ = run_consensus_sim(
+            placement, ConsensusParams(decisions=d), seed=seed, until=until, progress=progress
+        )
         ok = bool(s["agreement"]) and s["commit_time"] is not None
         messages = s["messages_sent"]
     else:
         from protocols.roles.protocol import RolesParams
         from protocols.roles.run import run_roles_sim
 
-        s, *_ = run_roles_sim(placement, RolesParams(), seed=seed, until=until)
+        s, *_ = run_roles_sim(placement, RolesParams(), seed=seed, until=until, progress=progress)
         ok = bool(s["bijection"] and s["views_consistent"] and s["finished"])
         messages = s["messages_sent"]
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # Linux: kilobytes
@@ -85,8 +97,10 @@ def _run_child(args: argparse.Namespace, protocol: str, size: int) -> dict:
     ]
     try:
         out = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout)
-    except subprocess.TimeoutExpired:
-        return {"error": f"over {args.timeout:.0f} s wall"}
+    except subprocess.TimeoutExpired as exc:
+        err = exc.stderr.decode() if isinstance(exc.stderr, bytes) else (exc.stderr or "")
+        last = (err.strip().splitlines() or ["no progress"])[-1]
+        return {"error": f"over {args.timeout:.0f} s wall; last: {last}"}
     lines = out.stdout.strip().splitlines()
     if out.returncode != 0 or not lines:
         tail = (out.stderr.strip().splitlines() or ["no output"])[-1]
@@ -140,7 +154,9 @@ def main() -> None:
         f"{'N':>6} {'protocol':>9} | {'wall s':>8} {'cpu s':>8} {'sim s':>7} {'msgs':>9} "
         f"{'peak MB':>8} {'ok':>3} | note"
     )
-    walls: dict[str, tuple[list[int], list[float]]] = {p: ([], []) for p in protocols}
+    walls: dict[str, tuple[list[int], list[float], list[float]]] = {
+        p: ([], [], []) for p in protocols
+    }
     for n in sizes:
         gen, edges = _generate_timed(n, args.seed)
         print(f"network {n}: generated and written in {gen:.2f} s ({edges} edges)", flush=True)
@@ -165,9 +181,10 @@ def main() -> None:
             if r["ok"]:
                 walls[p][0].append(n)
                 walls[p][1].append(r["wall"])
-    for p, (ns, ws) in walls.items():
-        b = exponent(ns, ws)
-        print(f"{p}: exponent of wall against N over N = {ns}: {b:.2f} (goal <= 1.5)")
+                walls[p][2].append(r["cpu"])
+    for p, (ns, ws, cs) in walls.items():
+        b, c = exponent(ns, ws), exponent(ns, cs)
+        print(f"{p}: exponent against N over N = {ns}: wall {b:.2f}, cpu {c:.2f} (goal <= 1.5)")
 
 
 if __name__ == "__main__":

@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import math
 import zlib
+from array import array
 from dataclasses import dataclass
 from operator import itemgetter
 from typing import Any
@@ -139,6 +140,19 @@ _UNKNOWN: Entry = (-1, -1, -1, 0.0)
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
+class _NeverLower:
+    """The hop counts of a sender that is not a neighbour: none is ever lowered (it is -1
+    for every source), so the merge keeps no table for it."""
+
+    __slots__ = ()
+
+    def __getitem__(self, s: int) -> int:
+        return -1
+
+
+_NEVER_LOWER = _NeverLower()
+
+
 class RolesRobot(Protocol):
     """One robot of the role assignment.
 
@@ -211,14 +225,21 @@ class RolesRobot(Protocol):
             self.pref = ctx.rng.random(n)
         self._view = [_UNKNOWN] * n
         self.seq = np.full(n, -1, dtype=np.int64)
-        self._count = [0] * n  # claimants of every role in the view
+        # The per-source tables are arrays, not lists: a run holds N * N of each entry
+        # (lists cost 8 B a slot, and a float object each for the times), and arrays are
+        # not scanned by the cyclic garbage collector. Counts and hops fit 16 bits below
+        # 65,535 robots.
+        small = "H" if n + 1 <= 0xFFFF else "l"
+        self._count = array(small, [0]) * n  # claimants of every role in the view
         self._ones = 0  # roles with exactly one claimant (n: the view is a permutation)
-        self._dist = [n + 1] * n  # our hops from every source, learned from copies
+        unknown = array(small, [n + 1]) * n
+        self._dist = array(small, unknown)  # our hops from every source, learned from copies
         self._dist[me] = 0
-        self._nb_dist = {k: [n + 1] * n for k in self.neighbours}
-        self._no_dist = [-1] * n  # the hop counts of a non-neighbour: never lowered, unused
+        self._nb_dist = {k: array(small, unknown) for k in self.neighbours}
         self._pending = {k: set() for k in self.neighbours}  # relay queue per neighbour
-        self._held_since = [0.0] * n  # when the view's entry of every source was accepted
+        self._held_since = (
+            array("d", [0.0]) * n
+        )  # when the view's entry of every source was accepted
         r0 = int(np.argmax(self.pref))
         self._set_entry((me, 0, r0, float(self.pref[r0])), ctx.now)
         ctx.set_state(f"r{r0}")
@@ -387,7 +408,7 @@ class RolesRobot(Protocol):
             for entry, h in zip(msg.entries, msg.hops, strict=True):
                 if h + 1 < dist[entry[0]]:
                     dist[entry[0]] = h + 1
-            nd = self._no_dist
+            nd = _NEVER_LOWER
         for entry, h in zip(msg.entries, msg.hops, strict=True):
             s, q, r, _ = entry
             if h < nd[s]:
