@@ -1,9 +1,12 @@
-"""Acceptance sweep of issue 4: N = 30, each formation, many seeds, nominal and lossy radio.
+"""Acceptance sweep of issues 4 and 15: each formation, many seeds, nominal and lossy radio.
 
 Prints, per formation and radio condition, how many runs aggregated within the cap, the
-median and quartiles of the aggregation time, and every invariant that failed.
+median and quartiles of the aggregation time, and every invariant that failed.  With
+``--jobs 1`` (the default) the runs go one after the other in this process; each run's line
+is printed as it ends (``--verbose``).
 
-    python bench/aggregation_acceptance.py [--seeds 20] [--cap 600] [--jobs 2]
+    python bench/aggregation_acceptance.py [--robots 30] [--seeds 20] [--first 0] [--cap 600]
+        [--formations network,line,loop] [--conditions nominal,loss10-exp20ms] [--jobs 1]
 """
 
 from __future__ import annotations
@@ -23,9 +26,8 @@ CONDITIONS = {
 }
 
 
-def one(job: tuple[str, str, int, float]) -> dict:
-    formation, cond, seed, cap = job
-    n = 30
+def one(job: tuple[str, str, int, float, int]) -> dict:
+    formation, cond, seed, cap, n = job
     side = arena_side(n)
     cfg = SwarmConfig(robots=n, arena=(side, side), radio=CONDITIONS[cond])
     run = run_aggregation(cfg, AggregationParams(formation=formation), seed=seed, until=cap)
@@ -46,20 +48,40 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--cap", type=float, default=600.0)
-    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--robots", type=int, default=30)
+    ap.add_argument("--first", type=int, default=0, help="first seed")
     ap.add_argument("--formations", default="network,line,loop")
+    ap.add_argument("--conditions", default=",".join(CONDITIONS))
+    ap.add_argument("--verbose", action="store_true", help="print each run as it ends")
     args = ap.parse_args(argv)
+    conds = args.conditions.split(",")
+    if not set(conds) <= set(CONDITIONS):
+        ap.error(f"--conditions: choose from {', '.join(CONDITIONS)}")
     jobs = [
-        (f, c, s, args.cap)
+        (f, c, s, args.cap, args.robots)
         for f in args.formations.split(",")
-        for c in CONDITIONS
-        for s in range(args.seeds)
+        for c in conds
+        for s in range(args.first, args.first + args.seeds)
     ]
-    with ProcessPoolExecutor(args.jobs) as ex:
-        rows = list(ex.map(one, jobs))
+    rows = []
+    if args.jobs > 1:
+        with ProcessPoolExecutor(args.jobs) as ex:
+            rows = list(ex.map(one, jobs))
+    else:
+        for job in jobs:
+            rows.append(one(job))
+            if args.verbose:
+                r = rows[-1]
+                print(
+                    f"  {r['formation']} {r['cond']} seed {r['seed']}: aggregated at "
+                    f"{r['aggregation_time']} s, detected {r['all_detected_time']}, "
+                    f"sim {r['sim_time']:.1f} s, wall {r['wall_s']:.1f} s",
+                    flush=True,
+                )
     bad = 0
     for f in args.formations.split(","):
-        for c in CONDITIONS:
+        for c in conds:
             rs = [r for r in rows if r["formation"] == f and r["cond"] == c]
             ok = [r for r in rs if r["aggregated"]]
             times = sorted(r["aggregation_time"] for r in ok)

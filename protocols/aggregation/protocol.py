@@ -17,7 +17,11 @@ told it, and what it remembers.
 
 * **stage end**: a member whose live estimate equals N (less the robots presumed crashed:
   sensed on two checks in a row but not heard for ``silent_after``) for ``grace`` seconds
-  records ``aggregation_detected``; the observer's predicate is in
+  records ``aggregation_detected``.  A robot that crashed where no member ever senses it
+  would keep the stage open for ever, so a dominant group whose live estimate has not
+  changed for ``quiet_factor`` times the time a free robot needs to find it (arena area over
+  the swath it sweeps, see :meth:`AggregationProtocol.quiet_after`) presumes the missing
+  robots crashed; the observer's predicate is in
   :mod:`protocols.aggregation.observe`.
 
 Free and dormant robots need no control tick (they move straight and react to beacons), so
@@ -118,6 +122,15 @@ class AggregationParams:
         orbiting and merging robots use every control tick.
     wall_deviation : bool
         Apply the reference's anti-perpendicular wall deviation to straight movers.
+    wall_turn : float
+        A straight mover leaving a wall also turns by an angle drawn uniformly from
+        ``[-wall_turn, wall_turn]`` (radians; 0 is the reference's exact bounce).  Exact
+        bounces make billiard orbits that can miss the last group for ever (N = 100, seed
+        7: one free robot on a slope-2 orbit for 1,600 s); the turn makes the path cover
+        the arena.  Needs ``wall_deviation`` (the bounce is a sensed event then).
+    quiet_factor : float
+        A dominant group whose live estimate has not changed for this many search times
+        presumes the robots it lacks crashed and ends the stage without them (``inf``: never).
     """
 
     formation: str = "network"
@@ -139,6 +152,8 @@ class AggregationParams:
     settled_poll: float = 0.25
     moving_poll: float = 0.1
     wall_deviation: bool = True
+    wall_turn: float = 0.5
+    quiet_factor: float = 8.0
 
     def __post_init__(self) -> None:
         check_fields(
@@ -147,9 +162,11 @@ class AggregationParams:
             positive=(
                 "spacing", "beacon_period", "member_beacon_period", "beacon_stale",
                 "silent_after", "handshake_timeout", "merge_timeout", "group_life",
-                "lost_after", "grace", "settled_poll", "moving_poll",
+                "lost_after", "grace", "settled_poll", "moving_poll", "quiet_factor",
             ),
-            non_negative=("spring_gain", "dead_zone", "tolerance", "join_bonus", "dead_memory"),
+            non_negative=(
+                "spring_gain", "dead_zone", "tolerance", "join_bonus", "dead_memory", "wall_turn",
+            ),
             flags=("wall_deviation",),
         )  # fmt: skip
 
@@ -217,6 +234,9 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         self.left = 0
         self.chain = 0
         self.dominant = False
+        self.quiet_size = 0  # my live estimate, and since when it has not changed
+        self.quiet_since = 0.0
+        self.quiet = False  # dominant and quiet for quiet_after: the rest presumed crashed
 
     @property
     def size_estimate(self) -> int:
@@ -306,6 +326,9 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         n = ctx.config.robots
         size = self.size_estimate
         self.dominant = size * 2 > n
+        if size != self.quiet_size:
+            self.quiet_size, self.quiet_since = size, now
+        self.quiet = self.dominant and now - self.quiet_since >= self.quiet_after(ctx, size)
         if not self.dominant and now > self.deadline():
             self._disband(ctx, EXPIRED, 0)
             return
@@ -499,7 +522,10 @@ class AggregationProtocol(HandshakeMixin, Protocol):
                 self.full_since = ctx.now
             elif self.detected_at is None and ctx.now - self.full_since >= self.p.grace:
                 self.detected_at = ctx.now
-                ctx.record("aggregation_detected", gid=self.gid, size=size)
+                if self.quiet and self._expected(n) < n:
+                    ctx.record("aggregation_detected", gid=self.gid, size=size, quiet=True)
+                else:
+                    ctx.record("aggregation_detected", gid=self.gid, size=size)
         else:
             self.full_since = None
 
@@ -507,11 +533,33 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         return size == self._expected(n)
 
     def _expected(self, n: int) -> int:
-        """Robots the group should hold: N less those presumed crashed and not seen since."""
-        if not self.mute:
-            return n
-        gone = self.mute & ~live_ids(self.joined, self.left, n)
-        return n - gone.bit_count()
+        """Robots the group should hold: N less those presumed crashed and not seen since.
+
+        Once the group is :attr:`quiet`, every robot still missing is presumed crashed.
+        """
+        expected = n
+        if self.mute:
+            gone = self.mute & ~live_ids(self.joined, self.left, n)
+            expected = n - gone.bit_count()
+        if self.quiet:
+            expected = min(expected, self.quiet_size)
+        return expected
+
+    def quiet_after(self, ctx: Context, size: int) -> float:
+        """How long a dominant group of ``size`` waits unchanged before it ends the stage.
+
+        ``quiet_factor`` times the mean time a free robot needs to find the group: a robot
+        moving straight at ``speed`` sweeps a swath as wide as the group plus twice the
+        sensing range, so it covers the arena's area in ``area / (speed * width)``.  The
+        group's width is estimated from its size and the spacing (a packed disc).  Every
+        term is a design parameter the robot was built with or its own estimate.
+        """
+        if math.isinf(self.p.quiet_factor):
+            return math.inf
+        cfg = ctx.config
+        area = cfg.arena[0] * cfg.arena[1]
+        width = 2.0 * cfg.sensing_range + self.p.spacing * math.sqrt(max(size, 1))
+        return self.p.quiet_factor * area / (cfg.speed * width)
 
     def _set_polling(self, ctx: Context, delay: float) -> None:
         """Next control step of a member: the next tick (``delay == 0``) or a poll timer.
@@ -585,6 +633,9 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         if float(v @ n) < 0.0:
             v = rules.reflect(v, n)
         v = rules.deviate_from_normal(v, n)
+        if self.p.wall_turn > 0.0:
+            turn = float(ctx.rng.uniform(-self.p.wall_turn, self.p.wall_turn))
+            v = rules.turn_from_wall((float(v[0]), float(v[1])), (w.nx, w.ny), turn)
         ctx.set_velocity(float(v[0]), float(v[1]))
 
     def _member_motion(self, ctx: Context, loc: list) -> float:

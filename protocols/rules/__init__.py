@@ -49,6 +49,7 @@ from protocols.rules.motion import (
     rot90ccw,
     seek_velocity,
     spring_sum,
+    turn_from_wall,
     unit,
 )
 
@@ -58,5 +59,6 @@ __all__ = [
     "group_sizes", "initial_preferences", "l1_spread", "loop_consistent", "loop_tie_break",
     "sharpen", "sharpening_multipliers", "shift_left", "shift_right", "tie_break_weight",
     "weighted_average", "dead_zone", "des_solver", "deviate_from_normal", "heading_vector",
-    "orbit_heading", "reflect", "rot90ccw", "seek_velocity", "spring_sum", "unit",
+    "orbit_heading", "reflect", "rot90ccw", "seek_velocity", "spring_sum", "turn_from_wall",
+    "unit",
 ]  # fmt: skip

@@ -172,6 +172,46 @@ def deviate_from_normal(
     return np.array(heading_vector(h, speed))
 
 
+def turn_from_wall(
+    v: tuple[float, float],
+    normal: tuple[float, float],
+    turn: float,
+    limit: float = 4.0 * math.pi / 9.0,
+) -> tuple[float, float]:
+    """Turn a velocity that leaves a wall by ``turn`` radians, keeping it pointed inward.
+
+    A straight path between specular walls is a billiard orbit: a heading of slope 1, 2 or
+    1/2 closes on itself after a few bounces and can miss a region for ever. A random
+    ``turn`` at each bounce (real robots never bounce exactly) makes the path visit the
+    whole arena while keeping its long straight legs.
+
+    Parameters
+    ----------
+    v : (float, float)
+        Velocity after the reflection; ``v . normal >= 0``.
+    normal : (float, float)
+        Inward unit normal of the wall.
+    turn : float
+        Signed turn to add to the heading.
+    limit : float
+        The result makes at most this angle with the normal (below 90 degrees, so the robot
+        leaves the wall instead of sliding along it).
+
+    Returns
+    -------
+    (float, float)
+        The turned velocity, same speed.
+    """
+    vx, vy = float(v[0]), float(v[1])
+    speed = math.hypot(vx, vy)
+    if speed == 0.0:
+        return vx, vy
+    nx, ny = float(normal[0]), float(normal[1])
+    ang = math.atan2(nx * vy - ny * vx, nx * vx + ny * vy) + turn  # signed angle normal -> v
+    ang = max(-limit, min(limit, ang))
+    return heading_vector(math.atan2(ny, nx) + ang, speed)
+
+
 def reflect(v: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """Specular reflection of ``v`` at a wall with unit normal ``normal``."""
     v = np.asarray(v, dtype=float)

@@ -1,0 +1,104 @@
+"""Free robots explore the whole arena, and a crash nobody sensed still ends the stage.
+
+The cause of issue 15's "aggregation that never ends" (N = 100, seed 7): the last free robot
+flew an exact billiard orbit (heading slope 2, specular walls) that passed 0.9 units from the
+one group left, for ever.  These tests pin the cause and the two fixes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from protocols import rules
+from protocols.aggregation.protocol import AggregationParams, AggregationProtocol
+from protocols.aggregation.run import arena_side, run_aggregation
+from swarm_des.config import Crash, FaultConfig, SwarmConfig
+from swarm_des.simulation import Simulation
+
+SIDE = arena_side(100)
+CELL = 2.0  # coverage is counted on a grid of cells this wide
+
+
+class _Aimed(AggregationProtocol):
+    """A lone robot that starts on a chosen heading (the rest is the real protocol)."""
+
+    heading = 0.0
+
+    def on_init(self, ctx):
+        super().on_init(ctx)
+        ctx.set_velocity(*rules.heading_vector(self.heading, ctx.config.speed))
+
+
+def coverage(heading: float, wall_turn: float, seed: int = 1, until: float = 400.0) -> float:
+    """Fraction of the arena's cells a lone free robot passes through within ``until``."""
+    cls = type("Aimed", (_Aimed,), {"heading": heading})
+    cfg = SwarmConfig(robots=1, arena=(SIDE, SIDE), dormant=(0.0, 0.0))
+    params = AggregationParams(wall_turn=wall_turn)
+    sim = Simulation(cfg, lambda i: cls(params, seed=True), seed=seed, keep_trace=False)
+    cells = int(math.ceil(SIDE / CELL))
+    seen = np.zeros((cells, cells), dtype=bool)
+    t = 0.0
+    while t < until:
+        t += 0.2
+        sim.run(until=t)
+        x, y = sim.world.position(0, sim.now)
+        seen[min(int(x // CELL), cells - 1), min(int(y // CELL), cells - 1)] = True
+    return float(seen.mean())
+
+
+@pytest.mark.parametrize("slope", [1.0, 2.0, 0.5])
+def test_an_exact_bounce_keeps_a_rational_heading_on_a_few_lines_and_the_turn_fixes_it(slope):
+    h = math.atan(slope)
+    # The cause: an exact bounce never leaves a closed orbit (the old rule, wall_turn = 0).
+    assert coverage(h, wall_turn=0.0) < 0.5
+    # The fix: a random turn at each bounce covers the arena like a random straight path
+    # (1 - exp(-400 s * 1 unit/s * 2 units / 408 units^2) = 0.86 of the cells).
+    assert coverage(h, wall_turn=AggregationParams().wall_turn) > 0.75
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.floats(-math.pi, math.pi), st.integers(0, 2**16))
+def test_any_heading_covers_the_arena(heading, seed):
+    assert coverage(heading, wall_turn=AggregationParams().wall_turn, seed=seed) > 0.7
+
+
+@given(
+    st.floats(-1.5, 1.5),
+    st.floats(-math.pi, math.pi),
+    st.floats(-1.0, 1.0),
+)
+def test_turn_from_wall_keeps_the_speed_and_leaves_the_wall(ang, wall, turn):
+    n = (math.cos(wall), math.sin(wall))
+    v = rules.heading_vector(wall + ang, 1.3)  # leaving the wall: within 90 deg of the normal
+    out = rules.turn_from_wall(v, n, turn)
+    assert math.hypot(*out) == pytest.approx(1.3)
+    cos_to_normal = (out[0] * n[0] + out[1] * n[1]) / 1.3
+    assert cos_to_normal >= math.cos(4.0 * math.pi / 9.0) - 1e-9
+    assert rules.turn_from_wall((0.0, 0.0), n, turn) == (0.0, 0.0)
+
+
+@pytest.mark.slow
+def test_a_crash_nobody_senses_still_ends_the_stage():
+    # Robot 0 crashes at 1 s, before it meets anybody: no member ever senses it, so
+    # silence never tombstones it.  The dominant group, unchanged for quiet_after,
+    # presumes it crashed and every live robot ends the stage on its own.
+    n = 30
+    side = arena_side(n)
+    cfg = SwarmConfig(
+        robots=n, arena=(side, side), faults=FaultConfig(crashes=(Crash(robot=0, time=1.0),))
+    )
+    run = run_aggregation(cfg, AggregationParams(), seed=1, until=600.0, hold=400.0)
+    s = run.summary
+    assert s["aggregated"] and s["belief_conflicts"] == 0
+    alive = [p for r, p in zip(run.sim.robots, run.sim.protocols, strict=True) if not r.crashed]
+    assert all(p.detected_at is not None and p.size_estimate == n - 1 for p in alive)
+    assert all(p.quiet and not p.mute for p in alive)  # quiet, not sensed
+    p = AggregationParams()
+    quiet_after = p.quiet_factor * side * side / (2 * cfg.sensing_range + p.spacing * math.sqrt(29))
+    assert s["all_detected_time"] < s["aggregation_time"] + quiet_after + 10.0
+    assert s["detected_time"] >= s["aggregation_time"]  # never before the last live robot joined
