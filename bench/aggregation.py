@@ -1,9 +1,12 @@
-"""Speed of network aggregation: wall seconds, simulated seconds and their ratio.
+"""Speed of network aggregation: events per wall second against bare simpy timeouts.
 
 For 30, 100, 300 and 1,000 robots (arena side ``8 (N / 30) ** (1 / 1.3)``), runs network
 aggregation until every robot has detected the end or a simulated-time cap, one process at
-a time, and prints how much faster than real time it ran.  Goals: at least 50x at 100
-robots and 5x at 1,000 robots.
+a time, and prints how much faster than real time it ran and its events per wall second.
+Bare simpy timeouts per wall second (``bench/kernel.py``'s measure) are taken in the same
+process just before and just after each run, and the faster of the two is the reference,
+so a loaded machine slows both sides alike.  Goal (issue 14): events per wall second at
+least 12 % of bare timeouts per second at 100 and 1,000 robots.
 
     python bench/aggregation.py [--sizes 30,100,300,1000] [--caps 600,600,120,60] [--seed 1]
 """
@@ -11,11 +14,18 @@ robots and 5x at 1,000 robots.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
-from protocols.aggregation.protocol import AggregationParams
-from protocols.aggregation.run import arena_side, run_aggregation
-from swarm_des.config import SwarmConfig
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from kernel import bare_timeouts  # noqa: E402  (bench/ is a folder of scripts)
+
+from protocols.aggregation.protocol import AggregationParams  # noqa: E402
+from protocols.aggregation.run import arena_side, run_aggregation  # noqa: E402
+from swarm_des.config import SwarmConfig  # noqa: E402
+
+GOAL = 0.12
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -23,6 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", default="30,100,300,1000")
     ap.add_argument("--caps", default="600,600,120,60", help="simulated-time cap per size")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--timeouts", type=int, default=300_000, help="bare timeouts per measure")
     args = ap.parse_args(argv)
     sizes = [int(x) for x in args.sizes.split(",")]
     caps = [float(x) for x in args.caps.split(",")]
@@ -30,21 +41,26 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--caps: one cap per size")
     print(
         f"{'robots':>6} {'sim_s':>8} {'wall_s':>8} {'sim/wall':>9} {'events':>9} "
-        f"{'messages':>9} aggregated"
+        f"{'events/s':>9} {'bare/s':>9} {'ratio':>6} aggregated"
     )
     for n, cap in zip(sizes, caps, strict=True):
         side = arena_side(n)
         cfg = SwarmConfig(robots=n, arena=(side, side))
+        before = bare_timeouts(args.timeouts)
         run = run_aggregation(
             cfg, AggregationParams(), seed=args.seed, until=cap, hold=0.0, keep_trace=False
         )
+        bare = max(before, bare_timeouts(args.timeouts))
         r = run.result
+        rate = r.events / r.wall_s
         agg = run.summary["aggregation_time"]
         print(
             f"{n:6d} {r.sim_time:8.1f} {r.wall_s:8.2f} {r.sim_time / r.wall_s:8.1f}x "
-            f"{r.events:9d} {run.summary['messages_sent']:9d} "
-            + (f"at {agg:.1f} s" if agg is not None else "no (cap)")
+            f"{r.events:9d} {rate:9.0f} {bare:9.0f} {rate / bare:6.3f} "
+            + (f"at {agg:.1f} s" if agg is not None else "no (cap)"),
+            flush=True,
         )
+    print(f"goal: ratio >= {GOAL} at 100 and 1,000 robots")
     return 0
 
 

@@ -5,9 +5,13 @@ straight line into the arena ``[0, w] x [0, h]``, which is exactly specular refl
 the walls. Positions are therefore exact at any event time with no global tick and no
 wall-hit events; a velocity change re-bases ``(t0, p0, v)``.
 
-Neighbour queries use a uniform grid whose cells are larger than the range by a slack.
-The grid is rebuilt only when robots may have moved farther than the slack since it was
-built, so a query costs O(robots nearby) and a rebuild O(N); static swarms never rebuild.
+Neighbour queries use two uniform grids whose cells are larger than the range. Robots at
+rest sit in a *static* grid at their exact positions, moved in and out as they stop and
+start; robots in motion sit in a *mover* grid, rebuilt from the movers only when one may
+have moved farther than the slack since it was built. A query costs O(robots nearby), a
+rebuild O(movers). The static part of a resting robot's answer is kept until a robot
+enters or leaves one of the nine cells around it: a settled group then pays for its
+movers only.
 """
 
 from __future__ import annotations
@@ -98,7 +102,7 @@ class World:
         self._range = float(cell_range)
         self._slack = 0.1 * self._range
         self._cell = self._range + 2.0 * self._slack
-        self._grid: dict[int, list[int]] = {}
+        self._grid: dict[int, list[int]] = {}  # movers, by cell at ``_grid_time``
         self._grid_time = -math.inf
         self._grid_speed = 0.0  # fastest speed any robot has had since the grid was built
         self._ncols = max(1, int(math.ceil(self.width / self._cell)) + 1)
@@ -115,6 +119,36 @@ class World:
         self._placed = 0  # teleports so far: they move robots without a velocity
         self._last: list[tuple[float, float, int, list[tuple[int, float, float, float]]] | None]
         self._last = [None] * self.n
+        # Robots at rest, by the cell of their exact position, and the change stamp of each
+        # cell (a robot stopped, started or was placed there): a cached static answer is
+        # good while none of its nine cells has a newer stamp.
+        self._sgrid: dict[int, list[int]] = {}
+        self._scell = [0] * self.n
+        self._mcell = [0] * self.n  # a mover's cell in ``_grid``
+        self._sstamp: dict[int, int] = {}
+        self._stamp = 0
+        self._scache: list[tuple[float, float, float, int, list] | None] = [None] * self.n
+        for i in range(self.n):
+            self._static_add(i, self._x0[i], self._y0[i])
+
+    def _cell_key(self, x: float, y: float) -> int:
+        return int(y // self._cell) * self._ncols + int(x // self._cell)
+
+    def _static_add(self, i: int, x: float, y: float) -> None:
+        key = self._cell_key(x, y)
+        self._scell[i] = key
+        self._sgrid.setdefault(key, []).append(i)
+        self._stamp += 1
+        self._sstamp[key] = self._stamp
+
+    def _static_remove(self, i: int) -> None:
+        key = self._scell[i]
+        cell = self._sgrid[key]
+        cell.remove(i)
+        if not cell:
+            del self._sgrid[key]
+        self._stamp += 1
+        self._sstamp[key] = self._stamp
 
     @property
     def moving(self) -> np.ndarray:
@@ -166,6 +200,12 @@ class World:
         if now_moving != self._moving_b[i]:
             self._moving_count += 1 if now_moving else -1
             self._moving_b[i] = now_moving
+            if now_moving:  # from the static grid into the movers' at its cell of now
+                self._static_remove(i)
+                self._mover_add(i, x, y)
+            else:
+                self._mover_remove(i)
+                self._static_add(i, x, y)
         self._epoch += 1
         self._moved_b[i] = 1
         if speed > self._grid_speed:
@@ -175,6 +215,9 @@ class World:
         """Place robot ``i`` at ``(x, y)`` at time ``t`` (used by scenario set-up only)."""
         if not (0.0 <= x <= self.width and 0.0 <= y <= self.height):
             raise ValueError(f"robot {i}: position ({x}, {y}) is outside the arena")
+        if not self._moving_b[i]:
+            self._static_remove(i)
+            self._static_add(i, float(x), float(y))
         self._x0[i], self._y0[i], self._t0[i] = float(x), float(y), t
         self._grid_time = -math.inf
         self._epoch += 1
@@ -182,24 +225,48 @@ class World:
         self._moved_b[i] = 1
 
     # -- spatial index -----------------------------------------------------------------
+    def _mover_add(self, i: int, x: float, y: float) -> None:
+        key = self._cell_key(x, y)
+        self._mcell[i] = key
+        self._grid.setdefault(key, []).append(i)
+
+    def _mover_remove(self, i: int) -> None:
+        """Drop a robot that stopped from the movers' grid."""
+        key = self._mcell[i]
+        cell = self._grid.get(key)
+        if cell is not None and i in cell:
+            cell.remove(i)
+            if not cell:
+                del self._grid[key]
+
     def _refresh(self, t: float) -> None:
+        """Rebuild the movers' grid once a mover may have left its cell's slack."""
         if self._grid_speed * (t - self._grid_time) <= self._slack:
             return
-        pos = self.positions(t)
-        cols = (pos[:, 0] // self._cell).astype(np.int64)
-        rows = (pos[:, 1] // self._cell).astype(np.int64)
-        keys = rows * self._ncols + cols
-        order = np.argsort(keys, kind="stable")
-        sorted_keys = keys[order]
-        bounds = (np.flatnonzero(np.diff(sorted_keys)) + 1).tolist()
-        order_list = order.tolist()
-        key_list = sorted_keys.tolist()
-        grid = {}
-        for s, e in zip([0, *bounds], [*bounds, self.n], strict=True):
-            grid[key_list[s]] = order_list[s:e]
+        movers = np.flatnonzero(self._moving)
+        grid: dict[int, list[int]] = {}
+        speed = 0.0
+        if len(movers):
+            pos = self.positions(t, movers)
+            cols = (pos[:, 0] // self._cell).astype(np.int64)
+            rows = (pos[:, 1] // self._cell).astype(np.int64)
+            keys = rows * self._ncols + cols
+            order = np.argsort(keys, kind="stable")
+            sorted_keys = keys[order]
+            bounds = (np.flatnonzero(np.diff(sorted_keys)) + 1).tolist()
+            ids = movers[order].tolist()
+            key_list = sorted_keys.tolist()
+            mcell = self._mcell
+            for s, e in zip([0, *bounds], [*bounds, len(ids)], strict=True):
+                key = key_list[s]
+                grid[key] = members = ids[s:e]
+                for j in members:
+                    mcell[j] = key
+            vx, vy = np.frombuffer(self._vx)[movers], np.frombuffer(self._vy)[movers]
+            speed = float(np.hypot(vx, vy).max())
         self._grid = grid
         self._grid_time = t
-        self._grid_speed = max(map(math.hypot, self._vx, self._vy), default=0.0)
+        self._grid_speed = speed
         self.rebuilds += 1
 
     def within(self, i: int, t: float, radius: float) -> list[tuple[int, float, float, float]]:
@@ -239,8 +306,14 @@ class World:
         x0, y0, t0, vx, vy = self._x0, self._y0, self._t0, self._vx, self._vy
         c, r = int(x // cell), int(y // cell)
         r2 = radius * radius
-        grid, ncols = self._grid, self._ncols
-        out = []
+        ncols = self._ncols
+        keys = [row * ncols + col for row in (r - 1, r, r + 1) for col in (c - 1, c, c + 1)]
+        out = self._search_static(i, x, y, radius, keys)
+        grid = self._grid
+        if not grid:
+            return out
+        out = list(out)
+        n_static = len(out)
         for row in (r - 1, r, r + 1):
             base = row * ncols
             for col in (c - 1, c, c + 1):
@@ -262,7 +335,46 @@ class World:
                     d2 = dx * dx + dy * dy
                     if d2 <= r2 and j != i:
                         out.append((j, dx, dy, math.sqrt(d2)))
+        if len(out) > n_static:
+            out.sort()
+        return out
+
+    def _search_static(
+        self, i: int, x: float, y: float, radius: float, keys: list[int]
+    ) -> list[tuple[int, float, float, float]]:
+        """Robots at rest within ``radius`` of ``(x, y)`` (robot ``i``), sorted by id.
+
+        A resting robot's answer is cached with the stamp it was computed at; it stays good
+        until a robot stops, starts or is placed in one of the nine cells.  The arithmetic
+        is the moving case's with zero velocity, so the floats are the same.
+        """
+        stamps = self._sstamp
+        resting = not self._moving_b[i]
+        if resting:
+            hit = self._scache[i]
+            if hit is not None and hit[0] == radius and hit[1] == x and hit[2] == y:
+                newest = max([stamps.get(k, 0) for k in keys])
+                if newest <= hit[3]:
+                    return hit[4]
+        grid = self._sgrid
+        x0, y0 = self._x0, self._y0
+        r2 = radius * radius
+        out = []
+        for key in keys:
+            members = grid.get(key)
+            if members is None:
+                continue
+            for j in members:
+                dx = x0[j] - x
+                if dx > radius or dx < -radius:
+                    continue
+                dy = y0[j] - y
+                d2 = dx * dx + dy * dy
+                if d2 <= r2 and j != i:
+                    out.append((j, dx, dy, math.sqrt(d2)))
         out.sort()
+        if resting:
+            self._scache[i] = (radius, x, y, self._stamp, out)
         return out
 
     def walls_near(self, i: int, t: float, radius: float) -> tuple[Wall, ...]:

@@ -67,3 +67,31 @@ def test_walls_near():
     walls = w.walls_near(0, 0.0, 0.65)
     assert len(walls) == 1
     assert walls[0].nx == 1.0 and walls[0].dist == 0.2
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(2, 40), st.integers(0, 10_000), st.integers(1, 8))
+def test_index_matches_brute_force_while_robots_stop_start_and_are_placed(n, seed, steps):
+    # Robots at rest live in the static grid (answers cached per cell stamp), movers in
+    # the movers' grid: stopping, starting and placing robots moves them between the two.
+    rng = np.random.default_rng(seed)
+    w = World(rng.uniform(0, 3, (n, 2)), (3.0, 3.0), max_speed=1.0, cell_range=0.65)
+    t = 0.0
+    for _ in range(steps):
+        t += float(rng.uniform(0.0, 0.5))
+        for i in rng.choice(n, size=max(1, n // 3), replace=False):
+            kind = rng.integers(3)
+            if kind == 0:
+                w.set_velocity(int(i), t, 0.0, 0.0)
+            elif kind == 1:
+                w.set_velocity(int(i), t, *rng.uniform(-1, 1, 2))
+            elif not w.moving[int(i)]:
+                w.teleport(int(i), t, *rng.uniform(0, 3, 2))
+        for probe in (t, t + 0.01):  # cached answers are reused at the next query time
+            pos = w.positions(probe)
+            for i in range(n):
+                found = w.within(i, probe, 0.65)
+                d = np.hypot(*(pos - pos[i]).T)
+                assert [f[0] for f in found] == [j for j in range(n) if j != i and d[j] <= 0.65]
+                rel = np.array([f[1:3] for f in found]).reshape(-1, 2)
+                assert np.allclose(rel, pos[[f[0] for f in found]] - pos[i])
