@@ -26,11 +26,12 @@ CONDITIONS = {
 }
 
 
-def one(job: tuple[str, str, int, float, int]) -> dict:
-    formation, cond, seed, cap, n = job
+def one(job: tuple[str, str, int, float, int, float]) -> dict:
+    formation, cond, seed, cap, n, hold = job
     side = arena_side(n)
     cfg = SwarmConfig(robots=n, arena=(side, side), radio=CONDITIONS[cond])
-    run = run_aggregation(cfg, AggregationParams(formation=formation), seed=seed, until=cap)
+    params = AggregationParams(formation=formation)
+    run = run_aggregation(cfg, params, seed=seed, until=cap, hold=hold, keep_trace=False)
     s = run.summary
     return {"formation": formation, "cond": cond, "seed": seed, **s}
 
@@ -51,6 +52,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--robots", type=int, default=30)
     ap.add_argument("--first", type=int, default=0, help="first seed")
+    ap.add_argument(
+        "--hold", type=float, default=10.0,
+        help="seconds after aggregation to wait for every robot's own detection (a 100-robot "
+        "loop gossips its last insertion around in about 30 s)",
+    )  # fmt: skip
     ap.add_argument("--formations", default="network,line,loop")
     ap.add_argument("--conditions", default=",".join(CONDITIONS))
     ap.add_argument("--verbose", action="store_true", help="print each run as it ends")
@@ -59,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     if not set(conds) <= set(CONDITIONS):
         ap.error(f"--conditions: choose from {', '.join(CONDITIONS)}")
     jobs = [
-        (f, c, s, args.cap, args.robots)
+        (f, c, s, args.cap, args.robots, args.hold)
         for f in args.formations.split(",")
         for c in conds
         for s in range(args.first, args.first + args.seeds)

@@ -15,10 +15,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from protocols import rules
+from protocols.aggregation.messages import MEMBER, Beacon, GroupInfo, make_gid, slot_bit
 from protocols.aggregation.protocol import AggregationParams, AggregationProtocol
 from protocols.aggregation.run import arena_side, run_aggregation
 from swarm_des.config import Crash, FaultConfig, SwarmConfig
 from swarm_des.simulation import Simulation
+from tests.protocols.aggregation.fake import FakeCtx
 
 SIDE = arena_side(100)
 CELL = 2.0  # coverage is counted on a grid of cells this wide
@@ -82,6 +84,58 @@ def test_turn_from_wall_keeps_the_speed_and_leaves_the_wall(ang, wall, turn):
     assert rules.turn_from_wall((0.0, 0.0), n, turn) == (0.0, 0.0)
 
 
+def _member_of(size: int, n: int = 10, now: float = 1.0):
+    """Robot 0 in a group of robots ``0..size-1`` (one slot each), next to robot 1."""
+    joined = 0
+    for i in range(size):
+        joined |= slot_bit(i, 0, n)
+    g = GroupInfo(make_gid(0, 1), 0.0, joined, 0, 0, False)
+    proto = AggregationProtocol(AggregationParams())
+    ctx = FakeCtx(0, robots=n, now=now)
+    proto._adopt(g)
+    proto.state, proto.k = MEMBER, 0
+    ctx.place(1, 0.52, 0.0)
+    proto.table[1] = (now, Beacon(MEMBER, False, 0, g))
+    return proto, ctx, g
+
+
+def _tick(proto, ctx, g, now):
+    """Robot 1's beacon (carrying ``g``) arrives, then robot 0's control step."""
+    ctx.now = now
+    proto.on_message(ctx, 1, Beacon(MEMBER, False, 0, g))
+    proto.on_tick(ctx)
+
+
+def test_a_quiet_dominant_group_ends_the_stage_without_the_robot_it_never_met():
+    m, c, g = _member_of(9)  # 9 of 10: dominant, one robot never seen
+    quiet = m.quiet_after(c, 9)
+    assert quiet == pytest.approx(8.0 * 64.0 / (1.3 + 0.52 * 3.0))
+    _tick(m, c, g, 1.0)
+    _tick(m, c, g, 1.0 + quiet - 0.5)
+    assert not m.quiet and m.full_since is None  # still waiting for robot 9
+    _tick(m, c, g, 1.0 + quiet + 0.1)
+    assert m.quiet and m.full_since is not None and m.detected_at is None
+    _tick(m, c, g, 1.0 + quiet + m.p.grace + 0.2)
+    assert m.detected_at is not None
+    assert ("aggregation_detected", {"gid": g.gid, "size": 9, "quiet": True}) in c.records
+
+
+def test_a_change_restarts_the_quiet_clock_and_a_minority_group_is_never_quiet():
+    m, c, g = _member_of(9)
+    quiet = m.quiet_after(c, 9)
+    _tick(m, c, g, 1.0)
+    g8 = GroupInfo(g.gid, 0.0, g.joined, slot_bit(8, 0, 10), 0, False)  # robot 8 left
+    _tick(m, c, g8, 1.0 + quiet - 1.0)
+    assert m.size_estimate == 8 and m.quiet_since == 1.0 + quiet - 1.0
+    _tick(m, c, g8, 1.0 + quiet + 0.5)
+    assert not m.quiet  # quiet only since the leave
+    small, cs, gs = _member_of(5)  # 5 of 10 is not more than half: it expires instead
+    small.p = AggregationParams(group_life=1e9)
+    _tick(small, cs, gs, 1.0)
+    _tick(small, cs, gs, 1.0 + 10 * quiet)
+    assert not small.quiet and small.detected_at is None
+
+
 @pytest.mark.slow
 def test_a_crash_nobody_senses_still_ends_the_stage():
     # Robot 0 crashes at 1 s, before it meets anybody: no member ever senses it, so
@@ -102,3 +156,16 @@ def test_a_crash_nobody_senses_still_ends_the_stage():
     quiet_after = p.quiet_factor * side * side / (2 * cfg.sensing_range + p.spacing * math.sqrt(29))
     assert s["all_detected_time"] < s["aggregation_time"] + quiet_after + 10.0
     assert s["detected_time"] >= s["aggregation_time"]  # never before the last live robot joined
+
+
+@pytest.mark.slow
+def test_the_run_of_issue_15_aggregates():
+    # `swarm-des run aggregate --robots 100 --seed 7 --until 2000` formed 39 groups and
+    # never aggregated: its last free robot flew a slope-2 billiard orbit past the group.
+    n = 100
+    side = arena_side(n)
+    cfg = SwarmConfig(robots=n, arena=(side, side))
+    run = run_aggregation(cfg, AggregationParams(), seed=7, until=2000.0, keep_trace=False)
+    s = run.summary
+    assert s["aggregated"] and s["shape_ok"] and s["belief_conflicts"] == 0
+    assert s["all_detected_time"] is not None and s["detected_time"] >= s["aggregation_time"]
