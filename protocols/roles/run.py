@@ -18,9 +18,10 @@ from swarm_des.simulation import Simulation
 __all__ = ["BYTES_PER_VIEW_ENTRY", "check_assignment", "run_roles_sim"]
 
 #: Every robot holds a view of every robot's claim, so a run holds N * N view entries:
-#: peak resident memory grew by about 83 B per entry at N = 1,000 and 112 B at N = 2,000
-#: (bench/scale.py, generated networks), rounded up here. A refusal means "clearly too big".
-BYTES_PER_VIEW_ENTRY = 120
+#: resident memory grew by about 82 B per entry at N = 1,000 (to t = 1 s) and 70 B at
+#: N = 2,000 (to t = 1.5 s), generated networks, robots' kernel state included; rounded up
+#: here. A refusal means "clearly too big".
+BYTES_PER_VIEW_ENTRY = 100
 
 
 def check_assignment(

@@ -157,8 +157,8 @@ def test_a_run_whose_views_cannot_fit_in_memory_is_refused(monkeypatch):
     from swarm_des import resources
     from swarm_des.errors import ConfigError
 
-    monkeypatch.setattr(resources, "available_memory", lambda: 1_000_000)
-    small = place_network(load_network("30-1"))  # 900 entries: about 108 kB
+    monkeypatch.setattr(resources, "available_memory", lambda: 995_000)
+    small = place_network(load_network("30-1"))  # 900 entries: about 90 kB
     summary, *_ = run_roles_sim(small, RolesParams(), seed=0, until=0.1)
     assert summary["robots"] == 30
     with pytest.raises(ConfigError, match=r"roles: view entries \(N \* N\): 10000 needs"):
