@@ -8,8 +8,9 @@ Usage::
 
 Prints one line per (K, T) pair (the stage the crash fell in, completed, live robots, stop
 reason, simulated and wall seconds) and the count of completed runs. The crash times are
-spread evenly over the stages' spans in the seed-1 run without crashes (``--spans``), the
-robots by a fixed stride over the ids; nothing is chosen by looking at the outcome.
+spread evenly over the stages' spans in the run without crashes, the
+robots by a fixed stride over the ids; nothing is chosen by looking at the outcome. The
+spans come from the same mission run first without crashes.
 Figures, not tests (issue 15's goal: at least 18 of 20 complete, none past its stall limit).
 """
 
@@ -20,19 +21,24 @@ import time
 
 import swarm_des
 
-#: Stage spans (start, end) of seed 1 at N = 30 without crashes, from ``swarm-des run``.
-SPANS = {
-    "full": {"loop": (91.5, 196.2), "reshape": (196.2, 216.7)},
-    "loop-first": {"reshape": (72.2, 101.2)},
-}
+#: The stages crashes are spread over, per mission.
+STAGES = {"full": ("loop", "reshape"), "loop-first": ("reshape",)}
 
 
-def pairs(mission: str, count: int, robots: int) -> list[tuple[int, float, str]]:
+def spans(mission: str, robots: int, seed: int) -> dict[str, tuple[float, float]]:
+    """Each stage's (start, end) in the run without crashes: first start to last end."""
+    r = swarm_des.run(mission, robots=robots, seed=seed, quiet=True)
+    times = r.summary["stage_times"]
+    return {s: (times[s]["start"], times[s]["end"]) for s in STAGES[mission]}
+
+
+def pairs(
+    spans: dict[str, tuple[float, float]], count: int, robots: int
+) -> list[tuple[int, float, str]]:
     """``count`` (robot, time, stage) pairs, times evenly inside each span.
 
-    Reshaping is short beside loop formation, so it gets at least 30 % of the pairs.
+    Reshaping is short beside loop formation, so it gets 30 % of the pairs.
     """
-    spans = SPANS[mission]
     shares = {name: 1.0 / len(spans) for name in spans}
     if len(spans) == 2:
         shares = {"loop": 0.7, "reshape": 0.3}
@@ -45,14 +51,16 @@ def pairs(mission: str, count: int, robots: int) -> list[tuple[int, float, str]]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--mission", default="full", choices=sorted(SPANS))
+    ap.add_argument("--mission", default="full", choices=sorted(STAGES))
     ap.add_argument("--robots", type=int, default=30)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--pairs", type=int, default=20)
     ap.add_argument("--stall", type=float, default=300.0)
     args = ap.parse_args()
     done = 0
-    rows = pairs(args.mission, args.pairs, args.robots)
+    stage_spans = spans(args.mission, args.robots, args.seed)
+    print("stage spans without crashes:", stage_spans)
+    rows = pairs(stage_spans, args.pairs, args.robots)
     print(
         f"{'K@T':>10} {'stage':>8} {'completed':>9} {'live':>4} {'stop':>9} {'sim_s':>7} "
         f"{'wall_s':>7}"

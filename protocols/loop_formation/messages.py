@@ -83,10 +83,14 @@ class InsertNack:
 
 @dataclass(frozen=True, slots=True)
 class SetLeft:
-    """From a robot just inserted to its right neighbour: your left is ``left``, not ``old``."""
+    """From a robot just inserted to its right neighbour: your left is ``left``, not ``old``.
+
+    With ``bridge`` the sender closes the loop around ``old``, which crashed.
+    """
 
     left: int
     old: int
+    bridge: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,16 +102,16 @@ class SetLeftAck:
 
 @dataclass(frozen=True, slots=True)
 class LoopBridge:
-    """Broadcast by the left neighbour of a robot presumed crashed: whoever has ``dead`` as
-    its left neighbour, take the sender instead (it does not trust the crashed robot's last
-    beacon to name that robot: someone may have climbed in since)."""
+    """Broadcast by the left neighbour of a robot presumed crashed: who has ``dead`` as its
+    left neighbour? (The crashed robot's last beacon may name another: someone may have
+    climbed in since, or a ``SetLeft`` may still be on its way.)"""
 
     dead: int
 
 
 @dataclass(frozen=True, slots=True)
 class LoopBridgeAck:
-    """The robot right of the crashed ``dead`` (role ``role``) took the sender as its left."""
+    """The sender (role ``role``) has the crashed ``dead`` as its left neighbour."""
 
     dead: int
     role: int

@@ -32,11 +32,12 @@ Crash repair (crash-stop faults). A loop robot whose neighbour's body it senses 
 range, but whose beacons it has not heard for ``silence`` (+ the founder's wave time-out, so
 that a neighbour which stopped on the ``done`` wave is never taken for crashed), presumes the
 neighbour crashed. The left side of the gap closes the loop: it drives to the body and
-broadcasts :class:`LoopBridge` until the robot that has the crashed one as its left takes it
-as its new left (:class:`LoopBridgeAck`); the crashed robot's last beacon is not trusted to
-name that robot, since someone may have climbed in since. If the crashed robot founded the
-loop, the robot right of it takes over the counting. A pair whose partner crashed dissolves.
-Presumed crashes spread in the beacons (a grow-only set), so the founder counts N minus the
+broadcasts :class:`LoopBridge` (who has the crashed one as its left?) until a robot answers
+(:class:`LoopBridgeAck`), then tells it by ``SetLeft``. The crashed robot's last beacon alone
+is not trusted to name that robot, since someone may have climbed in since. If the crashed
+robot founded the loop, the robot bridged to takes over the counting. A pair whose partner
+crashed dissolves. Presumed crashes spread in the beacons (a grow-only set), so the founder
+counts N minus the
 crashed robots. A robot that crashed before it ever joined is never heard by the loop: the
 founder presumes the robots it never counted crashed once the loop has not grown for
 ``absent`` seconds. The ``done`` wave then renumbers the loop: each robot's new role is its
@@ -265,6 +266,9 @@ class LoopFormer:
         # unanswered partner has been asked, and the founder's growth clock
         self.dead = 0
         self.bridging: int | None = None  # our crashed right neighbour, until bridged
+        self._candidates: dict[int, tuple[int, float]] = {}  # answers: robot -> (role, when)
+        self._bridge_set = False  # whether our pending SetLeft closes the loop around a crash
+        self._in_range: dict[int, float] = {}  # silent neighbour -> sensed in range since
         self._asked: dict[int, float] = {}
         self._silence = self.params.silence + self._wave_limit
         self._grown: tuple[int, float] = (0, 0.0)
@@ -363,7 +367,7 @@ class LoopFormer:
         if name == "loop:setleft":
             if self.set_left is not None:
                 right, old = self.set_left
-                ctx.send(right, SetLeft(ctx.id, old))
+                ctx.send(right, SetLeft(ctx.id, old, self._bridge_set))
                 ctx.set_timer("loop:setleft", self.params.rto)
             return True
         if name == "loop:count":
@@ -373,6 +377,7 @@ class LoopFormer:
             if self.bridging is not None and self.state == "on-loop":
                 ctx.broadcast(LoopBridge(self.bridging))
                 ctx.set_timer("loop:bridge", self.params.rto)
+                self._choose_bridge(ctx)
             return True
         if name == "loop:grace":
             # the done wave renumbers the loop: it carries the size, its hop count the role
@@ -568,7 +573,7 @@ class LoopFormer:
             self._join(ctx, sender, msg.right, msg.right_role, members)
             # Our new right neighbour still has the key as its left. We tell it, not the key:
             # we sensed it a moment ago, while the key may already be out of its range.
-            self.set_left = (msg.right, sender)
+            self.set_left, self._bridge_set = (msg.right, sender), False
             ctx.send(msg.right, SetLeft(ctx.id, sender))
             ctx.set_timer("loop:setleft", self.params.rto)
 
@@ -619,8 +624,16 @@ class LoopFormer:
             return
         if self.bridging is not None:
             self._rest(ctx, False)
-            self._seek_body(ctx)
+            if not self._seek_body(ctx, self.bridging, self.left):
+                ctx.set_velocity(0.0, 0.0)
             return
+        if self.dead >> self.left & 1 and self.left != self.right:
+            # our left crashed and nobody has closed the gap yet: go to its body too, where
+            # the robot that will take its place (bridging, or inserted before the crash and
+            # still owing us its SetLeft) is heading; out of sight, steer as usual
+            self._rest(ctx, False)
+            if self._seek_body(ctx, self.left, self.right):
+                return
         self._rest(ctx, self._steer_loop(ctx))
 
     # -- crash repair ---------------------------------------------------------------------
@@ -634,13 +647,21 @@ class LoopFormer:
             seen = self.seen.get(j)
             last = max(seen.time if seen is not None else -math.inf, self._nb_since.get(j, now))
             if now - last < limit:
+                if self._in_range:
+                    self._in_range.pop(j, None)
                 continue
-            # silent: a crash only if its body is right here, within radio range (a live
-            # robot there would have been heard); an out-of-range neighbour is being sought
+            # Silent: a crash only if its body has stayed right here, within radio range,
+            # for ``silence`` seconds more (a live robot there would have been heard; one
+            # that was out of range and has just come back may not have beaconed yet). An
+            # out-of-range neighbour is being sought.
             reach = ctx.config.comm_range
             body = next((nb for nb in ctx.sense() if nb.id == j and nb.dist <= reach), None)
             if body is None:
+                self._in_range.pop(j, None)
                 continue
+            if now - self._in_range.setdefault(j, now) < self.params.silence:
+                continue
+            del self._in_range[j]
             self._presume_crashed(ctx, j, (body.dx, body.dy))
             return True
         return False
@@ -649,14 +670,6 @@ class LoopFormer:
         self.dead |= 1 << j
         self.refused[j] = math.inf
         ctx.record("loop_crash_presumed", robot=j, left=self.left, right=self.right)
-        seen = self.seen.get(j)
-        if j == self.left and seen is not None and seen.beacon.founder and not self._founder:
-            # The founder crashed: the robot right of it takes over the counting (the
-            # done wave's renumbering then starts here, so the roles stay in loop order).
-            self._founder = True
-            ctx.record("loop_founder_takeover", dead=j)
-            if not ctx.has_timer("loop:count"):
-                ctx.set_timer("loop:count", self.params.count_every)
         if self.left == self.right == j:  # our pair partner: the pair is gone
             self.inserted.clear()
             self.set_left = None
@@ -668,56 +681,85 @@ class LoopFormer:
         # We go to the crashed robot's body (its right neighbour is one spacing beyond it,
         # so within radio range there) and ask whoever has it as its left to take us.
         self.bridging = j
+        self._candidates = {}
         self.set_left = None
         ctx.cancel_timer("loop:setleft")
         self.inserted = {c: v for c, v in self.inserted.items() if v[0] != j}
         ctx.broadcast(LoopBridge(j))
         ctx.set_timer("loop:bridge", self.params.rto)
 
+    def _take_over(self, ctx: Context, dead: int) -> None:
+        """Our left neighbour ``dead`` crashed: if it was the founder, count the loop."""
+        seen = self.seen.get(dead)
+        if self._founder or seen is None or not seen.beacon.founder:
+            return
+        # the done wave's renumbering then starts here, so the roles stay in loop order
+        self._founder = True
+        ctx.record("loop_founder_takeover", dead=dead)
+        if not ctx.has_timer("loop:count"):
+            ctx.set_timer("loop:count", self.params.count_every)
+
     def _on_bridge(self, ctx: Context, sender: int, msg: LoopBridge | LoopBridgeAck) -> None:
         if isinstance(msg, LoopBridgeAck):
-            if self.bridging != msg.dead or self.state != "on-loop":
-                return
-            ctx.cancel_timer("loop:bridge")
-            ctx.unlink(msg.dead)
-            self.bridging = None
-            self.right, self.right_role = sender, msg.role
-            ctx.link(sender)
-            self.members |= 1 << sender
-            self._nb_since[sender] = ctx.now
-            ctx.record("loop_bridge", dead=msg.dead, right=sender)
+            if self.bridging == msg.dead and self.state == "on-loop":
+                self._candidates.setdefault(sender, (msg.role, ctx.now))
+                self._choose_bridge(ctx)
             return
-        if self.state not in ("on-loop", "done"):
-            return
-        if self.left == sender:
-            ctx.send(sender, LoopBridgeAck(msg.dead, self.role))  # our ack was lost
-        elif self.left == msg.dead:
-            if self.left != self.right:
-                ctx.unlink(msg.dead)
-            self.dead |= 1 << msg.dead
-            self.left = sender
-            ctx.link(sender)
-            self.members |= 1 << sender
-            self._nb_since[sender] = ctx.now
-            if msg.dead in self._last_rel:
-                self._last_rel[sender] = self._last_rel[msg.dead]
+        self.dead |= 1 << msg.dead
+        if self.state in ("on-loop", "done") and self.left == msg.dead:
             ctx.send(sender, LoopBridgeAck(msg.dead, self.role))
 
-    def _seek_body(self, ctx: Context) -> None:
-        # while bridging: drive to the crashed right neighbour's body
-        body = next((nb for nb in ctx.sense() if nb.id == self.bridging), None)
-        if body is None or body.dist < 0.1 * self.params.spacing:
-            ctx.set_velocity(0.0, 0.0)
+    def _choose_bridge(self, ctx: Context) -> None:
+        """Pick the robot right of the gap among those that answered our LoopBridge.
+
+        Two robots may both still have the crashed one as their left (one of them waits for
+        a ``SetLeft`` of a robot inserted in between): the one the crashed robot last
+        beaconed as its right is taken at once; otherwise the first to answer, after a
+        second for others to answer.
+        """
+        dead, cands = self.bridging, self._candidates
+        if dead is None or not cands:
             return
+        seen = self.seen.get(dead)
+        named = seen.beacon.right if seen is not None else -1
+        if named in cands:
+            chosen = named
+        else:
+            chosen = min(cands, key=lambda c: (cands[c][1], c))
+            if ctx.now - cands[chosen][1] < 1.0:
+                return
+        ctx.cancel_timer("loop:bridge")
+        ctx.unlink(dead)
+        self.bridging = None
+        self._candidates = {}
+        self.right, self.right_role = chosen, cands[chosen][0]
+        ctx.link(chosen)
+        self.members |= 1 << chosen
+        self._nb_since[chosen] = ctx.now
+        self.set_left, self._bridge_set = (chosen, dead), True
+        ctx.send(chosen, SetLeft(ctx.id, dead, True))
+        ctx.set_timer("loop:setleft", self.params.rto)
+        ctx.record("loop_bridge", dead=dead, right=chosen)
+
+    def _seek_body(self, ctx: Context, dead: int, other: int) -> bool:
+        """Drive to the crashed neighbour's body (dead-reckoning our other neighbour);
+        False if the body is out of sight."""
+        body = next((nb for nb in ctx.sense() if nb.id == dead), None)
+        if body is None:
+            return False
+        if body.dist < 0.1 * self.params.spacing:
+            ctx.set_velocity(0.0, 0.0)
+            return True
         s = ctx.config.speed / body.dist
         vx, vy = s * body.dx, s * body.dy
         ctx.set_velocity(vx, vy)
-        # dead reckoning: the midpoint last shared with the left neighbour moves the other
-        # way, so that a left neighbour out of range is sought where it is
-        if self.left in self._last_rel:
+        # dead reckoning: the midpoint last shared with the other neighbour moves the other
+        # way, so that it is sought where it is once out of range
+        if other in self._last_rel:
             dt = ctx.config.control_period
-            x, y = self._last_rel[self.left]
-            self._last_rel[self.left] = (x - vx * dt, y - vy * dt)
+            x, y = self._last_rel[other]
+            self._last_rel[other] = (x - vx * dt, y - vy * dt)
+        return True
 
     def _rest(self, ctx: Context, resting: bool) -> None:
         # A loop robot at rest looks around every rest_poll seconds instead of every tick:
@@ -831,6 +873,11 @@ class LoopFormer:
             self.members |= 1 << msg.left
             ctx.link(msg.left)
             ctx.send(sender, SetLeftAck(msg.left))
+            if msg.bridge:
+                # the loop is closed around our crashed left: if it founded the loop, we
+                # take over (only the one robot bridged to does, so there is one founder)
+                self.dead |= 1 << msg.old
+                self._take_over(ctx, msg.old)
         # otherwise an earlier SetLeft has not arrived yet: no ack, the sender repeats
 
     # -- ending ---------------------------------------------------------------------------

@@ -185,6 +185,7 @@ class LoopReshaper:
         # (origin, wave) and since when
         self.bridging: int | None = None
         self._hop: tuple[tuple[int, int], float] | None = None
+        self._in_range: float | None = None  # the silent right sensed in range since
 
     # -- the stage's own state ------------------------------------------------------------
     @property
@@ -312,12 +313,21 @@ class LoopReshaper:
         key = (pending.origin, pending.wave)
         if self._hop is None or self._hop[0] != key:
             self._hop = (key, ctx.now - self.params.rto)  # first sent one time-out ago
+            self._in_range = None
             return False
         if ctx.now - self._hop[1] < self.params.silence:
             return False
         reach = ctx.config.comm_range
         if not any(nb.id == self.right and nb.dist <= reach for nb in ctx.sense()):
+            self._in_range = None
             return False  # out of range, not silent: it is being sought
+        # in range: give it one more second (ten retransmissions) to answer, in case it has
+        # only just come back into range
+        if self._in_range is None:
+            self._in_range = ctx.now
+        if ctx.now - self._in_range < 1.0:
+            return False
+        self._in_range = None
         dead = self.right
         ctx.record("reshape_crash_presumed", robot=dead, role=self.role)
         self.bridging = dead

@@ -11,6 +11,8 @@ from protocols.loop_formation.protocol import (
     LoopBridgeAck,
     LoopFormer,
     PairReq,
+    SetLeft,
+    SetLeftAck,
 )
 from swarm_des.testing import FakeContext
 from tests.protocols.loop_formation.test_protocol import nb, on_loop
@@ -36,6 +38,10 @@ def test_left_side_bridges_a_silent_right_neighbour_whose_body_it_senses() -> No
     ctx.now = LIMIT + 0.1
     me.message(ctx, 0, LoopBeacon(4, 29, 1, 5, 0b1111))
     me.tick(ctx)
+    assert "loop_crash_presumed" not in kinds(ctx)  # silent: its body must stay in range 3 s
+    ctx.now = LIMIT + 3.2
+    me.message(ctx, 0, LoopBeacon(4, 29, 1, 5, 0b1111))
+    me.tick(ctx)
     assert "loop_crash_presumed" in kinds(ctx) and me.bridging == 2
     assert me.dead == 1 << 2
     assert LoopBridge(2) in ctx.broadcasts and "loop:bridge" in ctx.timers
@@ -43,10 +49,25 @@ def test_left_side_bridges_a_silent_right_neighbour_whose_body_it_senses() -> No
     # no climber may take the slot meanwhile, and no counting wave passes
     me.message(ctx, 7, InsertReq(6, 2))
     assert (7, InsertNack(2, 9)) in ctx.sent and not me._consistent(0)
-    # robot 4 (not 3: someone climbed in after 2's last beacon) had 2 as its left
+    # robot 4 (not 3: someone climbed in after 2's last beacon) has 2 as its left; 3 does
+    # not answer: after a second for others to answer, 4 is told
     me.message(ctx, 4, LoopBridgeAck(2, 11))
+    assert me.bridging == 2
+    ctx.now += 1.05
+    me.timer(ctx, "loop:bridge", None)
     assert (me.right, me.right_role, me.bridging) == (4, 11, None)
+    assert (4, SetLeft(1, 2, True)) in ctx.sent and me.set_left == (4, 2)
     assert 4 in ctx.links and 2 not in ctx.links and "loop_bridge" in kinds(ctx)
+
+
+def test_the_robot_the_crashed_one_last_beaconed_is_bridged_to_at_once() -> None:
+    ctx = FakeContext(id=1, neighbours=(nb(0, -0.5, 0.0), nb(2, 0.5, 0.0)))
+    me = on_loop(5, 0, 2, 9, ctx)
+    me.message(ctx, 2, LoopBeacon(9, 1, 3, 12, 0))
+    me._presume_crashed(ctx, 2, (0.5, 0.0))
+    me.message(ctx, 7, LoopBridgeAck(2, 10))  # still waits for a SetLeft from 3's side
+    me.message(ctx, 3, LoopBridgeAck(2, 12))
+    assert me.right == 3 and (3, SetLeft(1, 2, True)) in ctx.sent
 
 
 def test_a_silent_neighbour_out_of_radio_range_is_sought_not_presumed_crashed() -> None:
@@ -61,23 +82,44 @@ def test_a_silent_neighbour_out_of_radio_range_is_sought_not_presumed_crashed() 
     assert me.right == 2 and me.dead == 0
 
 
-def test_right_side_takes_the_bridge_and_takes_over_from_a_crashed_founder() -> None:
+def test_a_neighbour_back_in_range_after_a_long_silence_gets_time_to_speak() -> None:
+    # out of range (and so silent) for longer than the limit, then back: it beacons within
+    # the next 3 s and is not presumed crashed
+    ctx = FakeContext(id=1)
+    me = on_loop(5, 0, 2, 9, ctx)
+    me.message(ctx, 2, LoopBeacon(9, 1, 3, 12, 0))
+    ctx.neighbours = (nb(0, -0.5, 0.0), nb(2, 0.5, 0.0))
+    for k in range(int(10 * LIMIT) + 25):  # ticks every 0.1 s until 2.4 s past the limit
+        ctx.now = 0.1 * k
+        me.message(ctx, 0, LoopBeacon(4, 29, 1, 5, 0))
+        ctx.neighbours = (
+            (nb(0, -0.5, 0.0),) if ctx.now < LIMIT else (nb(0, -0.5, 0.0), nb(2, 0.5, 0.0))
+        )
+        me.tick(ctx)
+    me.message(ctx, 2, LoopBeacon(9, 1, 3, 12, 0))
+    ctx.now += 5.0
+    me.tick(ctx)
+    assert me.dead == 0 and me.bridging is None
+
+
+def test_right_side_answers_the_bridge_and_waits_to_be_told() -> None:
     ctx = FakeContext(id=2)
     me = on_loop(1, 17, 3, 2, ctx)
     me.message(ctx, 17, LoopBeacon(0, 20, 2, 1, 0, founder=True))
-    ctx.now = LIMIT + 0.1
-    me.message(ctx, 3, LoopBeacon(2, 2, 4, 3, 0))
     ctx.neighbours = (nb(17, -0.5, 0.0), nb(3, 0.5, 0.0))
-    me.tick(ctx)
-    assert me.founder and "loop_founder_takeover" in kinds(ctx)
-    assert "loop:count" in ctx.timers
+    for now in (LIMIT + 0.1, LIMIT + 3.2):
+        ctx.now = now
+        me.message(ctx, 3, LoopBeacon(2, 2, 4, 3, 0))
+        me.tick(ctx)
+    # it presumes its left crashed, but only the robot bridged to takes over the founder
+    assert me.dead == 1 << 17 and not me.founder
+    ctx.clear()
     assert me.left == 17  # the left side of the gap closes it
-    me.message(ctx, 9, LoopBridge(5))  # not our left: ignored
-    assert me.left == 17
+    me.message(ctx, 9, LoopBridge(5))  # not our left: no answer
     me.message(ctx, 20, LoopBridge(17))
-    assert me.left == 20 and (20, LoopBridgeAck(17, 1)) in ctx.sent
-    me.message(ctx, 20, LoopBridge(17))  # our ack was lost: again
-    assert ctx.sent[-1] == (20, LoopBridgeAck(17, 1))
+    assert ctx.sent == [(20, LoopBridgeAck(17, 1))] and me.left == 17
+    me.message(ctx, 20, SetLeft(20, 17, True))
+    assert me.left == 20 and (20, SetLeftAck(20)) in ctx.sent
 
 
 def test_founder_counts_the_live_robots_and_the_done_wave_renumbers() -> None:
@@ -143,3 +185,18 @@ def test_free_founder_stops_asking_a_robot_that_never_answers() -> None:
     asked = [to for to, m in ctx.sent if isinstance(m, PairReq)]
     assert set(asked) == {4, 9} and asked[-1] == 9  # gave up on 4, asks the next one
     assert f.dead == 1 << 4
+
+
+def test_the_robot_bridged_to_takes_over_from_a_crashed_founder() -> None:
+    ctx = FakeContext(id=2)
+    me = on_loop(1, 17, 3, 2, ctx)
+    me.message(ctx, 17, LoopBeacon(0, 20, 2, 1, 0, founder=True))
+    me.message(ctx, 20, SetLeft(20, 17, True))
+    assert me.left == 20 and me.founder and "loop:count" in ctx.timers
+    assert "loop_founder_takeover" in kinds(ctx)
+    # an insertion's SetLeft next to a founder is no takeover
+    other = on_loop(1, 17, 3, 2, FakeContext(id=4))
+    octx = FakeContext(id=4)
+    other.message(octx, 17, LoopBeacon(0, 20, 4, 1, 0, founder=True))
+    other.message(octx, 9, SetLeft(9, 17))
+    assert other.left == 9 and not other.founder

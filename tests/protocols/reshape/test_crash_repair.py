@@ -33,7 +33,7 @@ def test_unacknowledged_hop_to_a_sensed_body_starts_a_bridge() -> None:
         if me.bridging is not None:
             break
     assert me.bridging == 5 and "reshape_crash_presumed" in kinds(ctx)
-    assert 2.0 <= ctx.now <= 2.2  # after ReshapeParams.silence
+    assert 3.0 <= ctx.now <= 3.2  # after ReshapeParams.silence and one second in range
     assert any(isinstance(m, Bridge) for m in ctx.broadcasts)
     # while bridging it heads for the body and no wave can end the stage
     me.tick(ctx)
