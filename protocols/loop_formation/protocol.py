@@ -643,7 +643,12 @@ class LoopFormer:
         limit = self._silence
         for j in (self.right, self.left):
             if self.dead >> j & 1:
-                continue  # presumed already: being bridged
+                if j == self.right and self.bridging is None and j != self.left:
+                    # presumed crashed by its other neighbour (the beacons said so): it is
+                    # ours to bridge, at once
+                    self._presume_crashed(ctx, j, (0.0, 0.0))
+                    return True
+                continue  # ours to wait for: the left side bridges
             seen = self.seen.get(j)
             last = max(seen.time if seen is not None else -math.inf, self._nb_since.get(j, now))
             if now - last < limit:

@@ -200,3 +200,14 @@ def test_the_robot_bridged_to_takes_over_from_a_crashed_founder() -> None:
     other.message(octx, 17, LoopBeacon(0, 20, 4, 1, 0, founder=True))
     other.message(octx, 9, SetLeft(9, 17))
     assert other.left == 9 and not other.founder
+
+
+def test_a_right_neighbour_the_beacons_say_crashed_is_bridged_at_once() -> None:
+    # its other neighbour presumed it crashed first; we were just inserted next to it and
+    # still owe it our SetLeft: no need to wait out the silence ourselves
+    ctx = FakeContext(id=20)
+    me = on_loop(3, 25, 27, 4, ctx)
+    me.set_left = (27, 25)
+    me.message(ctx, 13, LoopBeacon(5, 27, 19, 6, 0, dead=1 << 27))
+    me.tick(ctx)
+    assert me.bridging == 27 and me.set_left is None and LoopBridge(27) in ctx.broadcasts
