@@ -74,7 +74,8 @@ class MissionWatch:
         A robot's stage index and whether it started it, and within the stage what only
         moves forward when the stage does: the loop links of a robot on the loop (a free
         robot's wandering and climbing come and go without progress), the phase of a
-        reshaping robot, the state label of the other stages (votes, roles, groups).
+        reshaping robot and the initiator's wave count (a blocked loop stops its waves), the
+        state label of the other stages (votes, roles, groups).
         """
         key: list[Any] = []
         for r, ctx in zip(sim.protocols, sim.robots, strict=True):
@@ -85,6 +86,11 @@ class MissionWatch:
             if r.inner is not None and r.started and r.kind == "loop":
                 st = r.inner.stage
                 mark = (st.left, st.right) if st.state in ("on-loop", "done") else None
+            elif r.inner is not None and r.started and r.kind == "reshape":
+                # a phase can take minutes on a large loop: the initiator's waves going
+                # round count as progress (a blocked loop stops them)
+                st = r.inner.stage
+                mark = (st.phase, st.relay.started if st.initiator else 0)
             key.append((r.index, r.started, mark))
         return tuple(key)
 
