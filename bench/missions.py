@@ -5,14 +5,18 @@ Usage::
     python bench/missions.py                      # full mission, N = 30, 100, 300
     python bench/missions.py --robots 30,100 --mission loop-first --seeds 3
 
-Prints one line per run and per stage; nothing is asserted (figures, not tests). The goal of
-issue 5 is a 30-robot full mission in under 20 s of wall time and a 100-robot one in under
-2 minutes on the development machine.
+Prints one line per run and per stage, then the growth laws: for each stage and for the whole
+run, the exponent ``b`` of the least-squares fit ``y = a N^b`` of the median simulated time and
+of the median wall time against N (completed runs only). Nothing is asserted (figures, not
+tests). Issue 14's goal: the full mission completes at N = 300 in under 10 minutes of wall time.
+Wall figures depend on the machine's load; compare the exponents and ratios of one run.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import statistics
 import time
 
 from protocols.missions.run import run_mission
@@ -62,6 +66,47 @@ def bench(robots: int, seed: int, mission: str, until: float) -> dict:
     }
 
 
+def fit_exponent(ns: list[float], ys: list[float]) -> float:
+    """Exponent ``b`` of the least-squares fit of ``log y = log a + b log N``.
+
+    Examples
+    --------
+    >>> round(fit_exponent([10, 100, 1000], [2.0, 200.0, 20000.0]), 6)
+    2.0
+    """
+    pts = [(math.log(n), math.log(y)) for n, y in zip(ns, ys, strict=True) if y > 0]
+    if len(pts) < 2:
+        return math.nan
+    mx = statistics.fmean(x for x, _ in pts)
+    my = statistics.fmean(y for _, y in pts)
+    sxx = sum((x - mx) ** 2 for x, _ in pts)
+    return sum((x - mx) * (y - my) for x, y in pts) / sxx if sxx > 0 else math.nan
+
+
+def growth_table(runs: list[dict]) -> list[str]:
+    """Lines of the growth-law table: median per N and fitted exponent, per stage and in total."""
+    done = [r for r in runs if r["completed"]]
+    ns = sorted({r["robots"] for r in done})
+    if len(ns) < 2:
+        return ["(growth law: fewer than two robot counts completed)"]
+    stages = list(done[0]["stages"])
+    header = f"{'median':<22}" + "".join(f"{n:>10}" for n in ns) + f"{'exponent':>10}"
+    lines = [header]
+
+    def row(label: str, pick) -> None:  # type: ignore[no-untyped-def]
+        med = [statistics.median(pick(r) for r in done if r["robots"] == n) for n in ns]
+        b = fit_exponent(ns, med)
+        lines.append(f"{label:<22}" + "".join(f"{m:>10.1f}" for m in med) + f"{b:>10.2f}")
+
+    for name in stages:
+        row(f"sim s {name}", lambda r, k=name: r["stages"][k][0])
+    row("sim s total", lambda r: r["sim_s"])
+    for name in stages:
+        row(f"wall s {name}", lambda r, k=name: r["stages"][k][1])
+    row("wall s total", lambda r: r["wall_s"])
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", default="30,100,300", help="comma-separated robot counts")
@@ -73,9 +118,11 @@ def main() -> None:
         f"{'N':>4} {'seed':>4} {'done':>5} {'shape':>9} {'sim s':>8} {'wall s':>8} "
         f"{'sim/wall':>8} {'events':>9} {'messages':>9}"
     )
+    runs = []
     for n in (int(x) for x in args.robots.split(",")):
         for seed in range(args.seeds):
             r = bench(n, seed, args.mission, args.until)
+            runs.append(r)
             print(
                 f"{n:>4} {seed:>4} {r['completed']!s:>5} {r['shape'] or '-':>9} "
                 f"{r['sim_s']:>8.1f} {r['wall_s']:>8.2f} {r['sim_s'] / r['wall_s']:>8.1f} "
@@ -93,6 +140,9 @@ def main() -> None:
                     f"  ratio {ratio:>7.1f}",
                     flush=True,
                 )
+    print()
+    for line in growth_table(runs):
+        print(line)
 
 
 if __name__ == "__main__":
