@@ -7,7 +7,9 @@ order is the role order:
   from any loop robot it senses.
 * ``free``: it drives straight on (walls reflect it) until it senses a loop robot. The robot
   holding role 0 is the loop's founder: while free it asks the closest robot it senses to
-  pair (``PairReq``); a free robot accepts and the two form a 2-robot loop.
+  pair (``PairReq``); a free robot accepts and the two form a 2-robot loop. With
+  ``home_leash`` (missions) a free robot searches in out-and-back excursions around home, the
+  last place it sensed a loop robot (at first where it started), by dead reckoning.
 * ``climbing``: it orbits its key robot K counter-clockwise. Loop robots beacon their role,
   right neighbour and its role; when K's right neighbour Nx is in sensing range and the
   climber's role falls between r_K and r_Nx it asks K for the slot (``InsertReq``),
@@ -169,6 +171,18 @@ class LoopFormationParams:
         The founder presumes the robots its loop never counted crashed once the loop has
         not grown for this long (the longest wait between two joins was 18 s in the
         seed-1 mission of 30 robots).
+    home_leash : float
+        Free robots search around home (where they last sensed a loop robot, or where they
+        were when the stage began) in out-and-back excursions, the first up to
+        ``home_leash * N * spacing / (2 pi)`` (the complete loop's radius) from it and each
+        fruitless one a quarter longer (up to 8 times), tracking home by dead reckoning of
+        their own motion; 0 (the default) turns this off: free robots wander the whole arena.
+        Missions use 1: their loop stage starts from the gathered network and the loop grows
+        where the swarm was, so a search centred there finds it far sooner than one spread
+        over an arena that grows faster than the loop (issue 14: at N = 300 free robots
+        waited a median 42 s, the longest over 180 s, to meet a loop in the middle of a
+        58 x 58 arena). Robots scattered at random (the stand-alone scenario) have homes far
+        from the loop, and the search is slower there than wandering.
     """
 
     spacing: float = 0.52
@@ -191,6 +205,7 @@ class LoopFormationParams:
     rest_poll: float = 0.2
     silence: float = 3.0
     absent: float = 60.0
+    home_leash: float = 0.0
 
     def __post_init__(self) -> None:
         check_fields(
@@ -199,7 +214,9 @@ class LoopFormationParams:
                 "spacing", "beacon_period", "fresh", "crowd", "retry", "rto", "count_every",
                 "wander", "poll", "lost_pair", "rest_poll", "silence", "absent",
             ),
-            non_negative=("dead_zone", "k_lin", "k_bend", "side_margin", "grace", "wall_gain"),
+            non_negative=(
+                "dead_zone", "k_lin", "k_bend", "side_margin", "grace", "wall_gain", "home_leash",
+            ),
             ranges=("disperse",),
         )  # fmt: skip
 
@@ -273,6 +290,15 @@ class LoopFormer:
         self.new_role = role
         self.size = robots
         self._founder = role == 0
+        # dead reckoning: where home is, relative to this robot, and when that was updated
+        self.home = (0.0, 0.0)
+        self._odometry_at: float | None = None
+        self._odometry_v = (0.0, 0.0)  # velocity right after the last look
+        self._reach = self.params.home_leash * robots * self.params.spacing / (2.0 * math.pi)
+        # the current excursion from home: (length, time to turn back); None: heading home
+        self._excursion: tuple[float, float] | None = None
+        self._trips = 0  # fruitless excursions since the last loop contact
+        self._homing_until: float | None = None  # give up on a home not reached by then
 
     @property
     def hop_pending(self) -> bool:
@@ -322,8 +348,10 @@ class LoopFormer:
     def start(self, ctx: Context) -> None:
         """Disperse: drive in a random direction for a random time."""
         lo, hi = self.params.disperse
+        self._odometry_at = ctx.now
         self._set(ctx, "dormant")
         self._drive(ctx, float(ctx.rng.uniform(-math.pi, math.pi)))
+        self._odometry_v = ctx.velocity
         ctx.set_timer("loop:wake", float(ctx.rng.uniform(lo, hi)) if hi > 0 else 0.0)
         if self.founder:
             ctx.set_timer("loop:count", self.params.count_every)
@@ -331,6 +359,7 @@ class LoopFormer:
     def tick(self, ctx: Context) -> None:
         """One control period: act according to the state."""
         self._ticks += 1
+        self._odometry(ctx)
         state = self.state
         if state == "dormant":
             self._tick_dormant(ctx)
@@ -340,6 +369,7 @@ class LoopFormer:
             self._tick_climbing(ctx)
         elif state == "on-loop":
             self._tick_loop(ctx)
+        self._odometry_v = ctx.velocity
 
     def timer(self, ctx: Context, name: str, data: Any) -> bool:
         """Handle this stage's timers; return whether ``name`` was one of them."""
@@ -442,10 +472,57 @@ class LoopFormer:
     def _tick_dormant(self, ctx: Context) -> None:
         near = self._loop_robots_sensed(ctx)
         if near:  # head straight away from the closest loop robot (as in the reference)
+            self._touch()
             nb = min(near, key=lambda b: b.dist)
             self._drive(ctx, math.atan2(-nb.dy, -nb.dx))
         else:
             self._keep_heading(ctx)
+
+    def _odometry(self, ctx: Context) -> None:
+        # Integrate the robot's own velocity since the last look: the mean of the velocity
+        # it left with and the one it has now, which differ only by a wall bounce in
+        # between (the mean errs by less than the distance of one look, and an estimate
+        # that used only the reflected velocity would drift away for ever along a wall).
+        now = ctx.now
+        if self._odometry_at is not None:
+            (ux, uy), (vx, vy) = self._odometry_v, ctx.velocity
+            dt = 0.5 * (now - self._odometry_at)
+            self.home = (self.home[0] - (ux + vx) * dt, self.home[1] - (uy + vy) * dt)
+        self._odometry_at = now
+
+    def _touch(self) -> None:
+        # a loop robot sensed here: this is home now (the loop is near)
+        self.home = (0.0, 0.0)
+        self._excursion = None
+        self._homing_until = None
+        self._trips = 0
+
+    def _search_home(self, ctx: Context) -> None:
+        """Out-and-back excursions from home: out along a random heading for a random
+        length up to the loop's radius, then back; at home, a new heading."""
+        hx, hy = self.home
+        dist = math.hypot(hx, hy)
+        if self._excursion is not None and (
+            dist >= self._excursion[0] or ctx.now >= self._excursion[1]
+        ):
+            self._excursion = None  # far enough (or out long enough, walls bent the path)
+        if self._excursion is None:
+            if self._homing_until is None:
+                self._homing_until = ctx.now + dist / ctx.config.speed + 2.0
+            if dist > 2.0 * self.params.spacing and ctx.now < self._homing_until:
+                self._drive(ctx, math.atan2(hy, hx))
+                return
+            # home (or, with dead reckoning bent by walls, as near as it gets): start afresh
+            self.home = (0.0, 0.0) if dist > 2.0 * self.params.spacing else self.home
+            self._homing_until = None
+            lo = 2.0 * self.params.spacing
+            reach = self._reach * min(1.25**self._trips, 8.0)
+            self._trips += 1
+            length = float(ctx.rng.uniform(lo, max(lo, reach)))
+            self._excursion = (length, ctx.now + length / ctx.config.speed)
+            self._drive(ctx, float(ctx.rng.uniform(-math.pi, math.pi)))
+            return
+        self._keep_heading(ctx)
 
     def _keep_heading(self, ctx: Context) -> None:
         # walls reflect the actual velocity; adopt it so the heading follows the bounce
@@ -458,11 +535,14 @@ class LoopFormer:
     def _tick_free(self, ctx: Context) -> None:
         near = self._loop_robots_sensed(ctx)
         if near:
+            self._touch()
             self.key = min(near, key=lambda b: b.dist).id
             self._set(ctx, "climbing")
             self._tick_climbing(ctx)
             return
-        if ctx.rng.random() < self.params.poll / self.params.wander:
+        if self._reach > 0.0:
+            self._search_home(ctx)
+        elif ctx.rng.random() < self.params.poll / self.params.wander:
             # A new random heading now and then: between walls a straight run can settle on
             # a periodic path that never meets the loop (the reference's anti-perpendicular
             # wall deviation serves the same end).
@@ -534,6 +614,7 @@ class LoopFormer:
             self._set(ctx, "free")
             self._keep_heading(ctx)
             return
+        self._touch()
         vx, vy = orbit_velocity(key.dx, key.dy, self.params.spacing, ctx.config.speed)
         ctx.set_velocity(vx, vy)
         if self.request is not None:

@@ -175,7 +175,8 @@ class MissionPlan:
     aggregation: AggregationParams = field(default_factory=AggregationParams)
     consensus: ConsensusParams | None = None
     roles: RolesParams = field(default_factory=RolesParams)
-    loop: LoopFormationParams = field(default_factory=LoopFormationParams)
+    # the loop stage starts from the gathered network: free robots search around it
+    loop: LoopFormationParams = field(default_factory=lambda: LoopFormationParams(home_leash=1.0))
     reshape: ReshapeParams = field(default_factory=ReshapeParams)
     settle: float = 1.0
     outlines: tuple[tuple[tuple[float, float], ...], ...] = field(default=(), compare=False)

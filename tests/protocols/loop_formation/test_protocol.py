@@ -239,3 +239,49 @@ def test_lone_pair_member_leaves() -> None:
     ctx.now = 10.0
     stage.tick(ctx)  # partner not sensed for 10 s > lost_pair
     assert stage.state == "free"
+
+
+# ---- searching around home (missions) ---------------------------------------------------------
+
+
+def test_free_robot_searches_out_and_back_around_home() -> None:
+    from protocols.loop_formation.protocol import LoopFormationParams
+
+    params = LoopFormationParams(home_leash=1.0, disperse=(0.0, 0.0))
+    reach = N * params.spacing / (2 * 3.141592653589793)
+    ctx = FakeContext(id=3, config=SwarmConfig(robots=N, arena=(100.0, 100.0)))
+    stage = LoopFormer(5, N, params)
+    stage.start(ctx)
+    stage.timer(ctx, "loop:wake", None)
+    assert stage.state == "free"
+    x = y = 0.0  # the true position relative to home (the fake world has no walls)
+    far, back = 0.0, 0
+    for _ in range(2000):
+        vx, vy = ctx.velocity
+        ctx.now += params.poll
+        x, y = x + vx * params.poll, y + vy * params.poll
+        stage.tick(ctx)
+        # dead reckoning is exact without walls
+        assert abs(stage.home[0] + x) < 1e-9 and abs(stage.home[1] + y) < 1e-9
+        dist = (x * x + y * y) ** 0.5
+        far = max(far, dist)
+        back += dist < 2 * params.spacing
+    # out-and-back: never beyond the longest excursion (8 x the loop's radius), often home
+    assert reach < far <= 8 * reach + params.poll
+    assert back > 10
+    # a loop robot sensed: it becomes home, and the excursions start short again
+    stage._on_beacon(ctx, 7, LoopBeacon(1, 2, 3, 4, 0))
+    ctx.neighbours = (nb(7, 0.5, 0.1),)
+    stage.tick(ctx)
+    assert stage.state == "climbing" and stage.home == (0.0, 0.0) and stage._trips == 0
+
+
+def test_home_search_is_off_by_default() -> None:
+    ctx = FakeContext(id=3, config=SwarmConfig(robots=N, arena=(100.0, 100.0)))
+    stage = LoopFormer(5, N)
+    stage.start(ctx)
+    stage.timer(ctx, "loop:wake", None)
+    for _ in range(50):
+        ctx.now += 0.15
+        stage.tick(ctx)
+    assert stage._excursion is None and stage._trips == 0
