@@ -8,6 +8,14 @@ global quantity. Here each robot computes an estimate from its neighbours' last 
   claim ``(leader, epoch)`` older than an epoch the robot has heard of is stale: the leader
   has left. Stale claims are rejected and the news ``(leader, newer epoch)`` is passed on,
   so ghost leaders die out at message speed instead of counting to infinity.
+* **Fixed robots lead first.** A robot that will never change its decision again (a
+  stubborn robot) says so in its claims, and a fixed leader outranks any robot that may
+  still change. Its claim never goes stale, and no robot joining the group from outside can
+  take it over. (With the lowest id alone, each low-id robot that joins the group at its
+  border takes over the lead. The tree is then rebuilt from that robot, and the size
+  estimate of the whole group falls to near one until the convergecast catches up. At a
+  flickering border that happens over and over: a growing stubborn group looked small for
+  ever, and it never won.)
 * **Tree**: hops to the leader and a parent one hop closer; ``sub`` = 1 + the children's
   ``sub`` (convergecast), ``size`` = the root's ``sub`` passed down (broadcast).
 
@@ -39,6 +47,7 @@ class GroupReport(NamedTuple):
     sub: int
     size: int
     news: tuple[tuple[int, int], ...] = ()
+    leader_fixed: bool = False  # the leader never changes its decision again
 
 
 class GroupTree:
@@ -52,14 +61,21 @@ class GroupTree:
         Number of robots N (a design parameter every robot knows).
     senior : bool
         Lead by seniority: the lowest ``(decision epoch, id)`` instead of the lowest id.
+
+    Attributes
+    ----------
+    fixed : bool
+        This robot never changes its decision again (set by :meth:`fix`): it outranks every
+        leader that is not fixed.
     """
 
-    __slots__ = ("me", "n", "senior", "known_epoch", "news", "report")
+    __slots__ = ("me", "n", "senior", "fixed", "known_epoch", "news", "report")
 
     def __init__(self, me: int, n_robots: int, senior: bool = False) -> None:
         self.me = me
         self.n = n_robots
         self.senior = senior
+        self.fixed = False
         self.known_epoch: dict[int, int] = {}
         self.news: list[tuple[int, int]] = []
         self.report = GroupReport(-1, 0, me, 0, 0, -1, 1, 1)
@@ -84,6 +100,11 @@ class GroupTree:
         newer = self.known_epoch.get(who, 0) + 1
         self.known_epoch[who] = newer
         self._file_news(who, newer)
+
+    def fix(self) -> None:
+        """This robot will never change its decision again: from the next :meth:`update`
+        on, its own claim outranks every leader that may still change."""
+        self.fixed = True
 
     def _file_news(self, who: int, epoch: int) -> None:
         """Carry ``(who, epoch)`` in our reports, replacing older news of ``who`` and
@@ -120,12 +141,14 @@ class GroupTree:
         # senior: the leader is the member that changed its decision least often (then the
         # smallest id), so robots flickering at a group's border never lead it
         senior = self.senior
-        key = (epoch if senior else 0, me, 0, -1)
+        # a fixed leader first (rank 0), then the rule's order
+        fixed = self.fixed
+        key = (not fixed, epoch if senior else 0, me, 0, -1)
         kids = []  # reports naming us their parent (their subtrees may count under us)
         for j, r in same:
             # one unpacking instead of an attribute look-up per field (run once per report
             # on nearly every update of every robot)
-            _, _, leader, lepoch, hops, parent, _, _, _ = r
+            _, _, leader, lepoch, hops, parent, _, _, _, lfixed = r
             if parent == me:
                 kids.append(r)
             hops += 1
@@ -133,10 +156,11 @@ class GroupTree:
                 continue
             if lepoch < known.get(leader, -1) and self._stale(leader, lepoch):
                 continue
-            cand = (lepoch if senior else 0, leader, hops, j)
+            cand = (not lfixed, lepoch if senior else 0, leader, hops, j)
             if cand < key:
                 key = cand
                 best = (leader, lepoch, hops, j)
+                fixed = lfixed
         leader, lepoch, hops, parent = best
         sub = 1
         for r in kids:
@@ -148,7 +172,7 @@ class GroupTree:
             size = sub
         else:
             size = max(sub, min(reports[parent].size, n))
-        fields = (decision, epoch, leader, lepoch, hops, parent, sub, size, tuple(self.news))
+        fields = (decision, epoch, leader, lepoch, hops, parent, sub, size, tuple(self.news), fixed)
         if fields == self.report:
             # keep the old object when nothing changed: receivers skip the compare by identity
             return self.report

@@ -64,8 +64,8 @@ class ConsensusScenario(Scenario):
             choices=("lowest-id", "senior"),
             default="lowest-id",
             help="who leads a group's size tree (async): the lowest id (default) or the "
-            "member that changed its decision least often (keeps a growing stubborn "
-            "group's size; use it to reproduce the stubborn-minority reversal)",
+            "member that changed its decision least often; under both, stubborn robots "
+            "lead first",
         )
 
     def run(self, args: argparse.Namespace, env: ScenarioEnv) -> ScenarioRun:

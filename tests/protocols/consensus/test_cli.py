@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from swarm_des.cli import main
 
 CONSENSUS_KEYS = {
@@ -49,9 +51,11 @@ REVERSAL = [
 ]  # fmt: skip
 
 
-def test_stubborn_minority_reverses_the_decision_from_the_cli(capsys):
+@pytest.mark.parametrize("leader", [[], ["--leader", "senior"]], ids=["default", "senior"])
+def test_stubborn_minority_reverses_the_decision_from_the_cli(capsys, leader):
     # the reference's experiment: forced top-right robots, then 20 stubborn robots for option 1
-    assert main([*REVERSAL, "--leader", "senior"]) == 0
+    # (seed 1 stalled for 315 s of wall time with the default leaders before they were fixed)
+    assert main([*REVERSAL, *leader]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["agreement"] and summary["decision"] == 1
     assert not summary["early_commit"]

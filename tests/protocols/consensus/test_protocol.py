@@ -115,17 +115,19 @@ def test_survives_heavy_loss_and_duplication():
     _check(summary, 50)
 
 
-def test_committed_stubborn_minority_reverses_the_decision():
+@pytest.mark.parametrize("senior", [False, True], ids=["lowest-id", "senior"])
+def test_committed_stubborn_minority_reverses_the_decision(senior):
     # the reference's experiment on 100-3: forced top-right nodes, then 20 stubborn nodes that
-    # commit to option 1 after their 5th update. With min-id leaders the growing stubborn
-    # group's size estimate collapses each time a low-id border robot joins and leaves it
-    # (median estimate 4 of 39 members), so half the seeds stalled 77:23; senior leaders
-    # keep it, and the minority wins on every seed, as in the lock-step reference (50/50).
+    # commit to option 1 after their 5th update. With plain min-id leaders the growing
+    # stubborn group's size estimate collapsed each time a low-id border robot joined and
+    # left it (median estimate 4 of 39 members), so half the seeds stalled 77:23. Fixed
+    # (stubborn) robots now lead first, under either rule, and the minority wins on every
+    # seed, as in the lock-step reference (50/50).
     pl = place_network(load_network("100-3"))
     forced = dict.fromkeys((22, 34, 36, 50, 57, 61, 72, 87, 91, 92), 0)
     stubborn_ids = (8, 9, 20, 22, 24, 27, 34, 36, 44, 45, 50, 52, 57, 61, 67, 72, 77, 87, 91, 92)
-    params = ConsensusParams(decisions=30, senior_leader=True)
-    for seed in (0, 1, 3, 5):  # 0, 3 and 5 stalled with min-id leaders
+    params = ConsensusParams(decisions=30, senior_leader=senior)
+    for seed in (0, 1, 3, 5):  # 0, 3 and 5 stalled with plain min-id leaders
         initial = rules.initial_preferences(np.random.default_rng(seed), 100, 30, forced)
         stub = dict.fromkeys(stubborn_ids, (1, 5))
         summary, *_ = run_consensus_sim(
