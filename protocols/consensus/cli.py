@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from protocols.consensus.protocol import ConsensusParams
-from protocols.consensus.run import ConsensusMetrics, run_consensus_sim
+from protocols.consensus.run import STALL_PERIODS, ConsensusMetrics, run_consensus_sim
 from swarm_des.errors import ConfigError
 from swarm_des.fixed_network import network_arguments, network_config, protocol_table
 from swarm_des.outputs import tidy
@@ -68,9 +68,20 @@ class ConsensusScenario(Scenario):
             "lead first",
         )
 
+        parser.add_argument(
+            "--stall",
+            type=float,
+            default=STALL_PERIODS,
+            metavar="PERIODS",
+            help="async: end a run with no progress for this many control periods as "
+            f"stop_reason 'stalled' (default {STALL_PERIODS:g}; 0 = run on to --until)",
+        )
+
     def run(self, args: argparse.Namespace, env: ScenarioEnv) -> ScenarioRun:
         if args.decisions < 2:
             raise ConfigError(f"--decisions: must be >= 2; got {args.decisions}")
+        if not args.stall >= 0 or args.stall == float("inf"):
+            raise ConfigError(f"--stall: must be a finite number >= 0; got {args.stall}")
         placement, cfg = network_config(args, env)
         forced = _robot_options("--forced", args.forced, cfg.robots, args.decisions)
         stubborn = _stubborn(args.stubborn, cfg.robots, args.decisions)
@@ -103,6 +114,7 @@ class ConsensusScenario(Scenario):
                 stubborn=stubborn,
                 until=args.until,
                 progress=env.progress,
+                stall=args.stall,
             )
 
             def artifacts(out: Path) -> None:

@@ -22,7 +22,13 @@ from swarm_des.networks import Placement
 from swarm_des.simulation import Simulation
 from swarm_des.trace import Observer, TraceEvent
 
-__all__ = ["AgreementWatch", "ConsensusMetrics", "run_consensus_sim"]
+__all__ = ["AgreementWatch", "ConsensusMetrics", "StallWatch", "run_consensus_sim"]
+
+#: Control periods without progress before the observer ends a run as stalled (see
+#: :class:`StallWatch`). Normal runs on 30-1 and 100-1 (d = 2, 10, 30, 10 seeds each) never
+#: went longer than 11 periods between two records; a run stalled 77:23 costs about a
+#: second of wall time per simulated second at 100 robots.
+STALL_PERIODS = 40.0
 
 
 class AgreementWatch(Observer):
@@ -93,6 +99,52 @@ class AgreementWatch(Observer):
         return sorted(next((c for c in self.parts(sim) if robot in c), ()))
 
 
+class StallWatch:
+    """Ends a run that makes no progress (observer side: the robots are told nothing).
+
+    Progress is a new record of the largest same-decision count among the live robots, or
+    of the number of committed robots. A run with neither for ``periods`` control periods
+    is stalled: two groups locked against each other, or a part that crashes cut off and
+    that can never commit (its waves cannot reach a majority). The robots' own time-outs
+    get their time on top: a crash moves the last progress to the crash plus the silence
+    time-out and the wave fall-back (until then, waves may wait for the crashed robot),
+    and once all robots agreed, failed waves may back off for up to twice the fall-back.
+
+    Parameters
+    ----------
+    periods : float
+        The window in control periods; 0 never stalls.
+    period : float
+        The control period (seconds).
+    params : ConsensusParams
+        The robots' time-outs (``silence``, ``wave_fallback``).
+    """
+
+    def __init__(self, periods: float, period: float, params: ConsensusParams) -> None:
+        self.window = periods * period
+        self.crash_grace = params.silence + params.wave_fallback
+        self.agreed_grace = 2 * params.wave_fallback
+        self.best = (-1.0, -1)  # records: largest agreeing share, committed robots
+        self.last = 0.0
+        self.crashes = 0
+        self.stalled = False
+
+    def check(self, now: float, agreeing: float, committed: int, crashes: int, agreed: bool) -> bool:
+        """Whether the run has stalled by ``now`` (call once per control period)."""
+        if self.window <= 0:
+            return False
+        if crashes > self.crashes:
+            self.crashes = crashes
+            self.last = max(self.last, now + self.crash_grace)
+        share, done = self.best
+        if agreeing > share or committed > done:
+            self.best = (max(share, agreeing), max(done, committed))
+            self.last = max(self.last, now)
+        limit = self.window + (self.agreed_grace if agreed else 0.0)
+        self.stalled = now - self.last > limit
+        return self.stalled
+
+
 @dataclass
 class ConsensusMetrics:
     """What the observer measured, sampled every control period."""
@@ -146,6 +198,7 @@ def run_consensus_sim(
     until: float = 600.0,
     progress: Callable[[float, float], None] | None = None,
     robot_type: type[ConsensusRobot] = ConsensusRobot,
+    stall: float = STALL_PERIODS,
 ) -> tuple[dict[str, Any], Simulation, Any, ConsensusMetrics]:
     """Run the free-running consensus on a placed network.
 
@@ -154,7 +207,8 @@ def run_consensus_sim(
     With ``initial`` given, the forced options are applied to its raw rows' robots by
     :func:`protocols.rules.initial_preferences` instead: pass them there.
     ``robot_type`` replaces the robot class (tests inject broken variants to show the
-    observer catches them).
+    observer catches them). A run without progress for ``stall`` control periods ends with
+    ``stop_reason`` "stalled" (:class:`StallWatch`; 0 = run on to ``until``).
 
     Returns
     -------
@@ -177,9 +231,19 @@ def run_consensus_sim(
     edges = np.array(sorted(placement.graph.edges), dtype=np.int64).reshape(-1, 2)
     metrics = ConsensusMetrics()
 
+    stalls = StallWatch(stall, cfg.control_period, params)
+
     def observe(s: Simulation) -> bool:
         metrics.sample(s, edges, watch)
-        return all(r.committed >= 0 for r in _live(s))
+        live = _live(s)
+        if all(r.committed >= 0 for r in live):
+            return True
+        if not metrics.agreeing:
+            return False  # not every robot has started
+        committed = sum(r.committed >= 0 for r in live)
+        crashes = len(s.protocols) - len(live)
+        agreed = not math.isnan(watch.first)
+        return stalls.check(s.now, metrics.agreeing[-1], committed, crashes, agreed)
 
     start = time.perf_counter()
     result = sim.run(until=until, stop_when=observe, progress=progress)
@@ -206,7 +270,7 @@ def run_consensus_sim(
         "messages_by_kind": result.metrics["messages"],
         "updates": sum(r.updates for r in robots),
         "sim_time": result.sim_time,
-        "stop_reason": result.stop_reason,
+        "stop_reason": "stalled" if stalls.stalled else result.stop_reason,
         "wall_s": round(wall, 6),
     }
     return summary, sim, result, metrics

@@ -391,3 +391,38 @@ def test_observer_entropy_sum_is_the_sum_of_row_entropies(n, d, seed, zeros):
     rows /= rows.sum(axis=1, keepdims=True)
     expected = sum(rules.entropy(r) for r in rows)
     assert _entropy_sum(list(rows)) == pytest.approx(expected, rel=1e-12, abs=1e-12)
+
+
+def test_stall_watch_needs_a_record_within_the_window():
+    from protocols.consensus.run import StallWatch
+
+    watch = StallWatch(40, 0.05, ConsensusParams(silence=3.0, wave_fallback=3.0))
+    assert not watch.check(0.0, 0.5, 0, 0, False)
+    assert not watch.check(1.9, 0.5, 0, 0, False)  # no record, but within 2 s
+    assert not watch.check(1.95, 0.6, 0, 0, False)  # a record
+    assert not watch.check(3.9, 0.55, 0, 0, False)
+    assert watch.check(3.96, 0.6, 0, 0, False) and watch.stalled  # 0.6 is no new record
+    crash = StallWatch(40, 0.05, ConsensusParams(silence=3.0, wave_fallback=3.0))
+    assert not crash.check(1.0, 0.5, 0, 1, False)  # a crash: 6 s for the robots' time-outs
+    assert not crash.check(8.9, 0.5, 0, 1, False) and crash.check(9.1, 0.5, 0, 1, False)
+    agreed = StallWatch(40, 0.05, ConsensusParams(wave_fallback=3.0))
+    assert not agreed.check(0.0, 1.0, 0, 0, True)
+    assert not agreed.check(7.9, 1.0, 0, 0, True)  # failed waves may back off 2 x 3 s
+    assert agreed.check(8.1, 1.0, 0, 0, True)
+    assert not StallWatch(0, 0.05, ConsensusParams()).check(1e6, 0.1, 0, 0, False)
+
+
+def test_a_part_cut_off_by_a_crash_ends_as_stalled_not_at_the_cap():
+    # robot 20 is a cut vertex of 30-1: crashed at t = 0, it cuts 4 robots off. Their waves
+    # can never reach a majority, so they never commit; the observer ends the run soon
+    # after the last progress instead of simulating on to the 600 s cap
+    from swarm_des.config import Crash, FaultConfig
+
+    pl = place_network(load_network("30-1"))
+    cfg = pl.swarm_config(awake=True, faults=FaultConfig(crashes=(Crash(robot=20, time=0.0),)))
+    params = ConsensusParams(decisions=30)
+    summary, *_ = run_consensus_sim(pl, params, seed=1, config=cfg)
+    assert summary["stop_reason"] == "stalled" and summary["sim_time"] < 20.0
+    assert not summary["agreement"] and not summary["early_commit"]
+    capped, *_ = run_consensus_sim(pl, params, seed=1, config=cfg, stall=0, until=15.0)
+    assert capped["stop_reason"] == "until" and not capped["agreement"]
