@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from protocols.consensus.protocol import ConsensusParams
-from protocols.consensus.run import STALL_PERIODS, ConsensusMetrics, run_consensus_sim
+from protocols.consensus.run import STALL_SECONDS, ConsensusMetrics, run_consensus_sim
 from swarm_des.errors import ConfigError
 from swarm_des.fixed_network import network_arguments, network_config, protocol_table
 from swarm_des.outputs import tidy
@@ -71,17 +71,18 @@ class ConsensusScenario(Scenario):
         parser.add_argument(
             "--stall",
             type=float,
-            default=STALL_PERIODS,
-            metavar="PERIODS",
-            help="async: end a run with no progress for this many control periods as "
-            f"stop_reason 'stalled' (default {STALL_PERIODS:g}; 0 = run on to --until)",
+            default=STALL_SECONDS,
+            metavar="SECONDS",
+            help="async: end a run as stop_reason 'stalled' after this many simulated seconds "
+            "without a new record of agreement or commits (the robots' time-outs come on top; "
+            f"default {STALL_SECONDS:g}); with it --until inf is accepted",
         )
 
     def run(self, args: argparse.Namespace, env: ScenarioEnv) -> ScenarioRun:
         if args.decisions < 2:
             raise ConfigError(f"--decisions: must be >= 2; got {args.decisions}")
-        if not args.stall >= 0 or args.stall == float("inf"):
-            raise ConfigError(f"--stall: must be a finite number >= 0; got {args.stall}")
+        if args.mode == "rounds" and args.until == float("inf"):
+            raise ConfigError("--until: must be finite with --mode rounds (no stall detector)")
         placement, cfg = network_config(args, env)
         forced = _robot_options("--forced", args.forced, cfg.robots, args.decisions)
         stubborn = _stubborn(args.stubborn, cfg.robots, args.decisions)

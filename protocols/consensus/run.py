@@ -18,17 +18,18 @@ import numpy as np
 from protocols.consensus.protocol import ConsensusParams, ConsensusRobot
 from protocols.rules import group_sizes
 from swarm_des.config import SwarmConfig
+from swarm_des.errors import ConfigError
 from swarm_des.networks import Placement
 from swarm_des.simulation import Simulation
 from swarm_des.trace import Observer, TraceEvent
 
-__all__ = ["AgreementWatch", "ConsensusMetrics", "StallWatch", "run_consensus_sim"]
+__all__ = ["AgreementWatch", "ConsensusMetrics", "ConsensusStall", "run_consensus_sim"]
 
-#: Control periods without progress before the observer ends a run as stalled (see
-#: :class:`StallWatch`). Normal runs on 30-1 and 100-1 (d = 2, 10, 30, 10 seeds each) never
-#: went longer than 11 periods between two records; a run stalled 77:23 costs about a
-#: second of wall time per simulated second at 100 robots.
-STALL_PERIODS = 40.0
+#: Simulated seconds without progress before the observer ends a run as stalled (see
+#: :class:`ConsensusStall`): 40 control periods. Normal runs on 30-1, 100-1 and 500-1
+#: (d = 2, 10, 30, 10 seeds each) never went longer than 16 periods between two records;
+#: a run stalled 77:23 costs about a second of wall time per simulated second at 100 robots.
+STALL_SECONDS = 2.0
 
 
 class AgreementWatch(Observer):
@@ -99,11 +100,15 @@ class AgreementWatch(Observer):
         return sorted(next((c for c in self.parts(sim) if robot in c), ()))
 
 
-class StallWatch:
+class ConsensusStall:
     """Ends a run that makes no progress (observer side: the robots are told nothing).
 
+    (Not :class:`swarm_des.stall.StallWatch`, whose key must merely stay the same: here
+    progress is a *record*, so a border that flickers back and forth is no progress, and
+    the robots' own time-outs extend the window.)
+
     Progress is a new record of the largest same-decision count among the live robots, or
-    of the number of committed robots. A run with neither for ``periods`` control periods
+    of the number of committed robots. A run with neither for ``seconds``
     is stalled: two groups locked against each other, or a part that crashes cut off and
     that can never commit (its waves cannot reach a majority). The robots' own time-outs
     get their time on top: a crash moves the last progress to the crash plus the silence
@@ -112,16 +117,14 @@ class StallWatch:
 
     Parameters
     ----------
-    periods : float
-        The window in control periods; 0 never stalls.
-    period : float
-        The control period (seconds).
+    seconds : float
+        The window in simulated seconds; 0 never stalls.
     params : ConsensusParams
         The robots' time-outs (``silence``, ``wave_fallback``).
     """
 
-    def __init__(self, periods: float, period: float, params: ConsensusParams) -> None:
-        self.window = periods * period
+    def __init__(self, seconds: float, params: ConsensusParams) -> None:
+        self.window = seconds
         self.crash_grace = params.silence + params.wave_fallback
         self.agreed_grace = 2 * params.wave_fallback
         self.best = (-1.0, -1)  # records: largest agreeing share, committed robots
@@ -198,7 +201,7 @@ def run_consensus_sim(
     until: float = 600.0,
     progress: Callable[[float, float], None] | None = None,
     robot_type: type[ConsensusRobot] = ConsensusRobot,
-    stall: float = STALL_PERIODS,
+    stall: float = STALL_SECONDS,
 ) -> tuple[dict[str, Any], Simulation, Any, ConsensusMetrics]:
     """Run the free-running consensus on a placed network.
 
@@ -207,8 +210,8 @@ def run_consensus_sim(
     With ``initial`` given, the forced options are applied to its raw rows' robots by
     :func:`protocols.rules.initial_preferences` instead: pass them there.
     ``robot_type`` replaces the robot class (tests inject broken variants to show the
-    observer catches them). A run without progress for ``stall`` control periods ends with
-    ``stop_reason`` "stalled" (:class:`StallWatch`; 0 = run on to ``until``).
+    observer catches them). A run without progress for ``stall`` simulated seconds ends
+    with ``stop_reason`` "stalled" (:class:`ConsensusStall`; 0 = run on to ``until``).
 
     Returns
     -------
@@ -231,7 +234,7 @@ def run_consensus_sim(
     edges = np.array(sorted(placement.graph.edges), dtype=np.int64).reshape(-1, 2)
     metrics = ConsensusMetrics()
 
-    stalls = StallWatch(stall, cfg.control_period, params)
+    stalls = ConsensusStall(stall, params)
 
     def observe(s: Simulation) -> bool:
         metrics.sample(s, edges, watch)
@@ -246,7 +249,11 @@ def run_consensus_sim(
         return stalls.check(s.now, metrics.agreeing[-1], committed, crashes, agreed)
 
     start = time.perf_counter()
-    result = sim.run(until=until, stop_when=observe, progress=progress)
+    if not math.isfinite(until) and not stall > 0:
+        raise ConfigError("run_consensus_sim: an infinite run needs the stall stop (stall > 0)")
+    # (an infinite run is no kernel time limit: the stall stop in ``observe`` ends it)
+    horizon = until if math.isfinite(until) else None
+    result = sim.run(until=horizon, stop_when=observe, progress=progress)
     wall = time.perf_counter() - start
     robots = _live(sim)  # crashed robots are out of the agreement (crash-stop faults)
     done = all(r.committed >= 0 for r in robots)

@@ -79,7 +79,8 @@ def test_unreadable_config_files(tmp_path, capsys, content, message):
 
 
 def test_until_inf_is_refused(capsys):
-    for name in ("gossip", "consensus", "full"):
+    # (consensus and the missions have stall detectors: they accept inf, see their tests)
+    for name in ("gossip",):
         line = one_line(capsys, main(["run", name, "--until", "inf"]))
         assert "--until: must be a finite time > 0" in line
 

@@ -78,3 +78,22 @@ def test_bad_forced_and_stubborn_flags_name_the_flag(capsys):
     ]:
         assert main([*base, *extra]) == 2
         assert words in capsys.readouterr().err, extra
+
+
+def test_until_inf_ends_by_the_stall_stop(capsys):
+    # robot 20 is a cut vertex of 30-1: crashed at t = 0 it cuts 4 robots off, which can
+    # never commit; with --until inf only the stall stop ends the run
+    argv = ["run", "consensus", "--network", "30-1", "--seed", "1", "--crash", "20@0"]
+    assert main([*argv, "--until", "inf", "--json", "--quiet"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["stop_reason"] == "stalled" and not summary["agreement"]
+    assert summary["sim_time"] < 20.0
+
+
+def test_stall_flag_is_checked(capsys):
+    base = ["run", "consensus", "--network", "30-1", "--quiet"]
+    for extra in (["--stall", "0"], ["--stall", "-1"], ["--stall", "inf"]):
+        assert main([*base, *extra]) == 2
+        assert "--stall" in capsys.readouterr().err
+    assert main([*base, "--mode", "rounds", "--until", "inf"]) == 2
+    assert "--until" in capsys.readouterr().err

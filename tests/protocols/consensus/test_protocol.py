@@ -394,22 +394,22 @@ def test_observer_entropy_sum_is_the_sum_of_row_entropies(n, d, seed, zeros):
 
 
 def test_stall_watch_needs_a_record_within_the_window():
-    from protocols.consensus.run import StallWatch
+    from protocols.consensus.run import ConsensusStall
 
-    watch = StallWatch(40, 0.05, ConsensusParams(silence=3.0, wave_fallback=3.0))
+    watch = ConsensusStall(2.0, ConsensusParams(silence=3.0, wave_fallback=3.0))
     assert not watch.check(0.0, 0.5, 0, 0, False)
     assert not watch.check(1.9, 0.5, 0, 0, False)  # no record, but within 2 s
     assert not watch.check(1.95, 0.6, 0, 0, False)  # a record
     assert not watch.check(3.9, 0.55, 0, 0, False)
     assert watch.check(3.96, 0.6, 0, 0, False) and watch.stalled  # 0.6 is no new record
-    crash = StallWatch(40, 0.05, ConsensusParams(silence=3.0, wave_fallback=3.0))
+    crash = ConsensusStall(2.0, ConsensusParams(silence=3.0, wave_fallback=3.0))
     assert not crash.check(1.0, 0.5, 0, 1, False)  # a crash: 6 s for the robots' time-outs
     assert not crash.check(8.9, 0.5, 0, 1, False) and crash.check(9.1, 0.5, 0, 1, False)
-    agreed = StallWatch(40, 0.05, ConsensusParams(wave_fallback=3.0))
+    agreed = ConsensusStall(2.0, ConsensusParams(wave_fallback=3.0))
     assert not agreed.check(0.0, 1.0, 0, 0, True)
     assert not agreed.check(7.9, 1.0, 0, 0, True)  # failed waves may back off 2 x 3 s
     assert agreed.check(8.1, 1.0, 0, 0, True)
-    assert not StallWatch(0, 0.05, ConsensusParams()).check(1e6, 0.1, 0, 0, False)
+    assert not ConsensusStall(0, ConsensusParams()).check(1e6, 0.1, 0, 0, False)
 
 
 def test_a_part_cut_off_by_a_crash_ends_as_stalled_not_at_the_cap():
