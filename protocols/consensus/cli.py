@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from protocols.consensus.protocol import ConsensusParams
-from protocols.consensus.run import ConsensusMetrics, run_consensus_sim
+from protocols.consensus.run import STALL_SECONDS, ConsensusMetrics, run_consensus_sim
 from swarm_des.errors import ConfigError
 from swarm_des.fixed_network import network_arguments, network_config, protocol_table
 from swarm_des.outputs import tidy
@@ -64,13 +64,25 @@ class ConsensusScenario(Scenario):
             choices=("lowest-id", "senior"),
             default="lowest-id",
             help="who leads a group's size tree (async): the lowest id (default) or the "
-            "member that changed its decision least often (keeps a growing stubborn "
-            "group's size; use it to reproduce the stubborn-minority reversal)",
+            "member that changed its decision least often; under both, stubborn robots "
+            "lead first",
+        )
+
+        parser.add_argument(
+            "--stall",
+            type=float,
+            default=STALL_SECONDS,
+            metavar="SECONDS",
+            help="async: end a run as stop_reason 'stalled' after this many simulated seconds "
+            "without a new record of agreement or commits (the robots' time-outs come on top; "
+            f"default {STALL_SECONDS:g}); with it --until inf is accepted",
         )
 
     def run(self, args: argparse.Namespace, env: ScenarioEnv) -> ScenarioRun:
         if args.decisions < 2:
             raise ConfigError(f"--decisions: must be >= 2; got {args.decisions}")
+        if args.mode == "rounds" and args.until == float("inf"):
+            raise ConfigError("--until: must be finite with --mode rounds (no stall detector)")
         placement, cfg = network_config(args, env)
         forced = _robot_options("--forced", args.forced, cfg.robots, args.decisions)
         stubborn = _stubborn(args.stubborn, cfg.robots, args.decisions)
@@ -103,6 +115,7 @@ class ConsensusScenario(Scenario):
                 stubborn=stubborn,
                 until=args.until,
                 progress=env.progress,
+                stall=args.stall,
             )
 
             def artifacts(out: Path) -> None:

@@ -115,17 +115,19 @@ def test_survives_heavy_loss_and_duplication():
     _check(summary, 50)
 
 
-def test_committed_stubborn_minority_reverses_the_decision():
+@pytest.mark.parametrize("senior", [False, True], ids=["lowest-id", "senior"])
+def test_committed_stubborn_minority_reverses_the_decision(senior):
     # the reference's experiment on 100-3: forced top-right nodes, then 20 stubborn nodes that
-    # commit to option 1 after their 5th update. With min-id leaders the growing stubborn
-    # group's size estimate collapses each time a low-id border robot joins and leaves it
-    # (median estimate 4 of 39 members), so half the seeds stalled 77:23; senior leaders
-    # keep it, and the minority wins on every seed, as in the lock-step reference (50/50).
+    # commit to option 1 after their 5th update. With plain min-id leaders the growing
+    # stubborn group's size estimate collapsed each time a low-id border robot joined and
+    # left it (median estimate 4 of 39 members), so half the seeds stalled 77:23. Fixed
+    # (stubborn) robots now lead first, under either rule, and the minority wins on every
+    # seed, as in the lock-step reference (50/50).
     pl = place_network(load_network("100-3"))
     forced = dict.fromkeys((22, 34, 36, 50, 57, 61, 72, 87, 91, 92), 0)
     stubborn_ids = (8, 9, 20, 22, 24, 27, 34, 36, 44, 45, 50, 52, 57, 61, 67, 72, 77, 87, 91, 92)
-    params = ConsensusParams(decisions=30, senior_leader=True)
-    for seed in (0, 1, 3, 5):  # 0, 3 and 5 stalled with min-id leaders
+    params = ConsensusParams(decisions=30, senior_leader=senior)
+    for seed in (0, 1, 3, 5):  # 0, 3 and 5 stalled with plain min-id leaders
         initial = rules.initial_preferences(np.random.default_rng(seed), 100, 30, forced)
         stub = dict.fromkeys(stubborn_ids, (1, 5))
         summary, *_ = run_consensus_sim(
@@ -389,3 +391,38 @@ def test_observer_entropy_sum_is_the_sum_of_row_entropies(n, d, seed, zeros):
     rows /= rows.sum(axis=1, keepdims=True)
     expected = sum(rules.entropy(r) for r in rows)
     assert _entropy_sum(list(rows)) == pytest.approx(expected, rel=1e-12, abs=1e-12)
+
+
+def test_stall_watch_needs_a_record_within_the_window():
+    from protocols.consensus.run import ConsensusStall
+
+    watch = ConsensusStall(2.0, ConsensusParams(silence=3.0, wave_fallback=3.0))
+    assert not watch.check(0.0, 0.5, 0, 0, False)
+    assert not watch.check(1.9, 0.5, 0, 0, False)  # no record, but within 2 s
+    assert not watch.check(1.95, 0.6, 0, 0, False)  # a record
+    assert not watch.check(3.9, 0.55, 0, 0, False)
+    assert watch.check(3.96, 0.6, 0, 0, False) and watch.stalled  # 0.6 is no new record
+    crash = ConsensusStall(2.0, ConsensusParams(silence=3.0, wave_fallback=3.0))
+    assert not crash.check(1.0, 0.5, 0, 1, False)  # a crash: 6 s for the robots' time-outs
+    assert not crash.check(8.9, 0.5, 0, 1, False) and crash.check(9.1, 0.5, 0, 1, False)
+    agreed = ConsensusStall(2.0, ConsensusParams(wave_fallback=3.0))
+    assert not agreed.check(0.0, 1.0, 0, 0, True)
+    assert not agreed.check(7.9, 1.0, 0, 0, True)  # failed waves may back off 2 x 3 s
+    assert agreed.check(8.1, 1.0, 0, 0, True)
+    assert not ConsensusStall(0, ConsensusParams()).check(1e6, 0.1, 0, 0, False)
+
+
+def test_a_part_cut_off_by_a_crash_ends_as_stalled_not_at_the_cap():
+    # robot 20 is a cut vertex of 30-1: crashed at t = 0, it cuts 4 robots off. Their waves
+    # can never reach a majority, so they never commit; the observer ends the run soon
+    # after the last progress instead of simulating on to the 600 s cap
+    from swarm_des.config import Crash, FaultConfig
+
+    pl = place_network(load_network("30-1"))
+    cfg = pl.swarm_config(awake=True, faults=FaultConfig(crashes=(Crash(robot=20, time=0.0),)))
+    params = ConsensusParams(decisions=30)
+    summary, *_ = run_consensus_sim(pl, params, seed=1, config=cfg)
+    assert summary["stop_reason"] == "stalled" and summary["sim_time"] < 20.0
+    assert not summary["agreement"] and not summary["early_commit"]
+    capped, *_ = run_consensus_sim(pl, params, seed=1, config=cfg, stall=0, until=15.0)
+    assert capped["stop_reason"] == "until" and not capped["agreement"]
