@@ -41,7 +41,8 @@ def check_assignment(
     duplicated : int
         Number of roles held by more than one robot.
     """
-    own = np.array([int(r.role[r.me]) for r in robots])
+    # a robot that crashed before it started (me = -1) never claimed a role: -1
+    own = np.array([int(r.role[r.me]) if r.me >= 0 else -1 for r in robots])
     n = len(robots)
     counts = np.bincount(own[own >= 0], minlength=n)
     bijection = bool((counts == 1).all())

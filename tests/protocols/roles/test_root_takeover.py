@@ -109,3 +109,12 @@ def test_property_a_root_crash_at_any_moment_still_ends_one_to_one(pl, seed, cra
         until=UNTIL,
     )
     assert out.message is None, out.message
+
+
+def test_a_robot_that_crashes_before_it_starts_is_reported_not_a_traceback(pl30):
+    # its claim never exists, so no view becomes a permutation of N roles and nobody is
+    # final (a known limit: issue 15's "robots that crash before they ever speak"); the
+    # observer reports that instead of failing on the robot's empty view
+    summary, _, _ = _crashed(pl30, [(5, 0.0)], until=5.0)
+    assert summary["crashed"] == 1
+    assert not summary["bijection"] and not summary["finished"]
