@@ -23,7 +23,6 @@ Usage: python bench/consensus.py [--seeds 5] [--networks 500-1,gen:500:1,gen:100
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import statistics
 import time
@@ -31,6 +30,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from floor import kernel_cpu
 
 from protocols import rules
 from protocols.base import Protocol
@@ -38,13 +38,11 @@ from protocols.consensus.protocol import ConsensusParams
 from protocols.consensus.run import run_consensus_sim
 from protocols.oracles.lockstep import legacy_rng, run_consensus
 from swarm_des.networks import (
-    Placement,
     TrigridNetwork,
     generate_network,
     load_network,
     place_network,
 )
-from swarm_des.simulation import Simulation
 
 
 def main() -> None:
@@ -105,7 +103,7 @@ def _row(placement, graph, n: int, d: int, seeds: int) -> str:
         cpus.append(time.process_time() - cpu)
         copies.append(result.metrics["messages_delivered"])
     med = statistics.median
-    floor = _kernel_cpu(placement, med(copies))
+    floor = kernel_cpu(placement, med(copies), lambda _i: _Beacon())
     return (
         f"{med(periods):>13.1f} {max(periods):>6.1f} {med(firsts):>9.1f} {med(msgs):>9.0f} "
         f"{med(walls):>8.2f} {max(walls):>6.2f} {med(cpus):>7.2f} {agreed:>2}/{seeds:<2} | "
@@ -129,18 +127,6 @@ class _Beacon(Protocol):
 
     def on_message(self, ctx: Any, sender: int, msg: Any) -> None:
         return None
-
-
-def _kernel_cpu(placement: Placement, copies: float) -> float:
-    """CPU seconds the bare kernel takes to deliver ``copies`` copies on ``placement``."""
-    cfg = placement.swarm_config(awake=True)
-    per_period = 2 * placement.graph.number_of_edges()  # every robot broadcasts once a tick
-    until = cfg.control_period * (1.0 + math.ceil(copies / max(per_period, 1)))
-    sim = Simulation(cfg, lambda _i: _Beacon(), seed=0, positions=placement.positions)
-    cpu = time.process_time()
-    sim.run(until=until)
-    cpu = time.process_time() - cpu
-    return cpu * copies / max(sim.radio.counters.delivered, 1)
 
 
 if __name__ == "__main__":

@@ -21,12 +21,13 @@ Usage: python bench/roles.py [--seeds 5] [--networks 500-1,gen:500:1,gen:1000:1]
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import statistics
 import time
 from dataclasses import dataclass
 from typing import Any
+
+from floor import kernel_cpu
 
 from protocols.base import Protocol
 from protocols.oracles.lockstep import legacy_rng, run_roles
@@ -34,13 +35,11 @@ from protocols.roles.protocol import RolesParams
 from protocols.roles.run import run_roles_sim
 from swarm_des.config import RadioConfig
 from swarm_des.networks import (
-    Placement,
     TrigridNetwork,
     generate_network,
     load_network,
     place_network,
 )
-from swarm_des.simulation import Simulation
 
 
 def network(spec: str) -> TrigridNetwork:
@@ -91,7 +90,7 @@ def main() -> None:
             msgs.append(s["messages_sent"])
             copies.append(s["message_copies"])
             walls.append(s["wall_s"])
-        floor = _kernel_cpu(placement, med(copies))
+        floor = kernel_cpu(placement, med(copies), lambda _i: _Unicaster())
         print(
             f"{name:>11} | {med(per):>13.1f} {max(per):>6.1f} {med(msgs):>9.0f} "
             f"{med(copies):>10.0f} {med(walls):>8.2f} {med(cpus):>7.2f} "
@@ -124,18 +123,6 @@ class _Unicaster(Protocol):
 
     def on_message(self, ctx: Any, sender: int, msg: Any) -> None:
         return None
-
-
-def _kernel_cpu(placement: Placement, copies: float) -> float:
-    """CPU seconds the bare kernel takes to deliver ``copies`` unicast copies on ``placement``."""
-    cfg = placement.swarm_config(awake=True)
-    per_period = 2 * placement.graph.number_of_edges()  # a copy per neighbour per tick
-    until = cfg.control_period * (1.0 + math.ceil(copies / max(per_period, 1)))
-    sim = Simulation(cfg, lambda _i: _Unicaster(), seed=0, positions=placement.positions)
-    cpu = time.process_time()
-    sim.run(until=until)
-    cpu = time.process_time() - cpu
-    return cpu * copies / max(sim.radio.counters.delivered, 1)
 
 
 if __name__ == "__main__":
