@@ -66,7 +66,11 @@ def test_an_exact_bounce_keeps_a_rational_heading_on_a_few_lines_and_the_turn_fi
 @settings(max_examples=8, deadline=None)
 @given(st.floats(-math.pi, math.pi), st.integers(0, 2**16))
 def test_any_heading_covers_the_arena(heading, seed):
-    assert coverage(heading, wall_turn=AggregationParams().wall_turn, seed=seed) > 0.7
+    # 800 s, not 400: a robot that starts square to a wall turns off its line only by the
+    # small turns, and at 400 s one such start (heading 0, seed 65536) covered 0.69. A random
+    # straight path covers 1 - exp(-800 * 2 / 408) = 0.98 by then; 0.8 leaves room for chance.
+    wall_turn = AggregationParams().wall_turn
+    assert coverage(heading, wall_turn=wall_turn, seed=seed, until=800.0) > 0.8
 
 
 @given(
