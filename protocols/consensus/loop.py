@@ -172,6 +172,9 @@ class LoopRobot(ConsensusRobot):
             return rules.loop_tie_break(w, [self._key(j) for j in nbs])
         return w
 
+    def _break_equal_sizes(self, weights: list[float], nbs: tuple[int, ...]) -> list[float]:
+        return weights  # (equal arcs are broken in _weights, by rules.loop_tie_break)
+
     def _wave_value(self) -> int:
         if self.roles:
             return (self.decision - self.order) % self.params.decisions

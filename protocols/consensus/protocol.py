@@ -106,6 +106,13 @@ class ConsensusParams:
         ``heartbeat`` ticks) is presumed crashed: dropped from the rule, the group tree and
         the waves (a wave waiting for it fails and is retried without it); it is taken back
         if it speaks again. 0 = never. A partition longer than this looks like a crash.
+    tie_patience : float
+        A robot whose updates have disagreed with some neighbour for this long (seconds)
+        breaks exact ties between equal-size groups in its neighbourhood by weighting the
+        lowest decision's rows 1.5 times (:func:`protocols.rules.equal_size_tie_break`,
+        with ``tie_break``). The additive bonus alone is too small to move two large equal
+        groups: an 18-robot path split 9/9 stayed split for 600 s. Normal boundaries move
+        within a few periods, so the rule only acts on boundaries that are stuck.
     """
 
     decisions: int = 2
@@ -124,6 +131,7 @@ class ConsensusParams:
     eager_update: bool = True
     senior_leader: bool = False
     silence: float = 3.0
+    tie_patience: float = 1.0
 
     def __post_init__(self) -> None:
         check_fields(
@@ -131,7 +139,7 @@ class ConsensusParams:
             integers={"decisions": 2, "heartbeat": 1, "root": 0},
             choices={"host_weight": ("group", "one")},
             positive=("rto", "wave_fallback"),
-            non_negative=("fresh", "wave_backoff", "patience", "silence"),
+            non_negative=("fresh", "wave_backoff", "patience", "silence", "tie_patience"),
             fractions=("wave_quorum",),
             flags=(
                 "tie_break", "eager_groups", "push_majority", "eager_update", "senior_leader",
@@ -222,6 +230,7 @@ class ConsensusRobot(Protocol):
         self._next_wave = 0.0
         self._failed_waves = 0  # our own waves that failed in a row (the backoff doubles)
         self._settled_since = math.inf
+        self._disagree_since = math.inf  # since when our updates disagree with a neighbour
         self.news = Announce()  # the commit, told to every neighbour
         self.tree: GroupTree | None = None
         self.silence = SilenceWatch(params.silence)  # neighbours presumed crashed
@@ -456,6 +465,7 @@ class ConsensusRobot(Protocol):
         weights = None
         fresh = False
         if agree:  # (only the agreeing branch sharpens)
+            self._disagree_since = math.inf
             nb_rx, used_sharp, limit, fixed = self._nb_rx, self._used_sharp, prm.fresh, self._fixed
             # rule (ii); a fixed neighbour's entry is its value for good, so never stale
             fresh = all(
@@ -466,6 +476,11 @@ class ConsensusRobot(Protocol):
         else:
             own = self._weight(self.tree.report) if prm.host_weight == "group" else 1.0
             weights = [own, *self._weights(nbs)]
+            self._disagree_since = min(self._disagree_since, now)
+            if prm.tie_break and now - self._disagree_since >= prm.tie_patience:
+                # a boundary that has not moved for so long may be a stalemate of two
+                # equal groups, which the additive bonus is too small to move
+                weights = self._break_equal_sizes(weights, nbs)
         new, sharpened = rules.consensus_update_stacked(
             stack, agree, weights, sharpen_allowed=fresh
         )
@@ -529,6 +544,15 @@ class ConsensusRobot(Protocol):
     def _wave_value(self) -> int:
         """What a termination wave asks every robot to hold (here: the argmax)."""
         return self.decision
+
+    def _break_equal_sizes(self, weights: list[float], nbs: tuple[int, ...]) -> list[float]:
+        """Equal-size groups meeting here: the lowest decision's rows weigh more
+        (:func:`protocols.rules.equal_size_tie_break`)."""
+        assert self.tree is not None
+        groups, own = self._nb_group, self.tree.report
+        sizes = [own.size, *(groups[j].size for j in nbs)]
+        keys = [own.decision, *(groups[j].decision for j in nbs)]
+        return rules.equal_size_tie_break(weights, sizes, keys)
 
     def _weight(self, rep: GroupReport) -> float:
         if self.params.tie_break:

@@ -26,6 +26,7 @@ from protocols.rules.consensus import (
     dominant,
     entropy,
     equal_average,
+    equal_size_tie_break,
     force_option,
     group_sizes,
     initial_preferences,
@@ -55,7 +56,8 @@ from protocols.rules.motion import (
 
 __all__ = [
     "SHARPEN_POWER", "SHARPEN_THRESHOLD", "best_free_role", "claim_beats", "consensus_update",
-    "consensus_update_stacked", "dominant", "entropy", "equal_average", "force_option",
+    "consensus_update_stacked", "dominant", "entropy", "equal_average", "equal_size_tie_break",
+    "force_option",
     "group_sizes", "initial_preferences", "l1_spread", "loop_consistent", "loop_tie_break",
     "sharpen", "sharpening_multipliers", "shift_left", "shift_right", "tie_break_weight",
     "weighted_average", "dead_zone", "des_solver", "deviate_from_normal", "heading_vector",

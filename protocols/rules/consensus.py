@@ -135,6 +135,42 @@ def tie_break_weight(size: float, decision: int, d: int) -> float:
     return size + 0.5 * (d - decision) / d
 
 
+def equal_size_tie_break(
+    weights: list[float], sizes: list[int], keys: list[int], factor: float = 1.5
+) -> list[float]:
+    """Break exact ties between equal-size groups that meet in one neighbourhood.
+
+    Rows (the robot's own first, then its neighbours') whose group-size estimates are
+    equal but whose keys (decisions) differ form a tie; the rows of the tie's lowest key
+    are weighted ``factor`` times more. Rows with a size no other decision shares keep
+    their weight. The additive bonus of :func:`tie_break_weight` shrinks relative to the
+    sizes: on an 18-robot path split 9/9 the two boundary robots settle on a fixed point
+    (0.48/0.52) that it never moves; this is the graph form of :func:`loop_tie_break`.
+
+    Examples
+    --------
+    >>> equal_size_tie_break([9.4, 9.4, 9.5], [9, 9, 9], [1, 1, 0])
+    [9.4, 9.4, 14.25]
+    >>> equal_size_tie_break([3.0, 2.0], [3, 2], [1, 0])
+    [3.0, 2.0]
+    """
+    by_size: dict[int, int] = {}  # size -> lowest key among its rows
+    mixed: set[int] = set()  # sizes held by rows of more than one key
+    for s, k in zip(sizes, keys, strict=True):
+        low = by_size.get(s)
+        if low is None:
+            by_size[s] = k
+        elif low != k:
+            mixed.add(s)
+            by_size[s] = min(low, k)
+    if not mixed:
+        return weights
+    return [
+        w * factor if s in mixed and k == by_size[s] else w
+        for w, s, k in zip(weights, sizes, keys, strict=True)
+    ]
+
+
 def loop_tie_break(weights: list[float], keys: list[int], factor: float = 1.5) -> list[float]:
     """Break an exact tie between a loop robot's two neighbour arcs deterministically.
 

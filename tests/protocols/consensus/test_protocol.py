@@ -426,3 +426,79 @@ def test_a_part_cut_off_by_a_crash_ends_as_stalled_not_at_the_cap():
     assert not summary["agreement"] and not summary["early_commit"]
     capped, *_ = run_consensus_sim(pl, params, seed=1, config=cfg, stall=0, until=15.0)
     assert capped["stop_reason"] == "until" and not capped["agreement"]
+
+
+class _LoseFirstCopy:
+    """Schedule source: loses the first ``kind`` copy ``sender -> receiver`` sent at or
+    after ``after`` seconds (a perturbation that still means the same thing when other
+    changes renumber the run's copies)."""
+
+    def __init__(self, kind: str, sender: int, receiver: int, after: float) -> None:
+        self.key, self.after, self.applied = (kind, sender, receiver), after, []
+
+    def fate(self, info):
+        from swarm_des.schedule import Perturbation
+
+        if self.applied or info.sent_at < self.after:
+            return None
+        if (info.kind, info.sender, info.receiver) != self.key:
+            return None
+        self.applied.append(Perturbation(info.copy, "lose").applied_to(info))
+        return self.applied[-1]
+
+
+def test_hypothesis_example_an_18_robot_path_under_loss_commits():
+    # found by Hypothesis in the every-robot-commits property (session 3): one lost state
+    # copy (2 -> 3 at 0.092 s, copy 79) on an 18-robot path under 20 % loss led the swarm
+    # into a 9/9 split that the additive tie-break never moved: nobody committed by 200 s
+    # (nor by 600 s). The stuck boundary now breaks the exact size tie (tie_patience).
+    from swarm_des.testing.strategies import make_placement
+
+    pl = make_placement("line", 18, 0)
+    source = _LoseFirstCopy("State", 2, 3, after=0.09)
+    out = consensus_outcome(
+        pl,
+        seed=65536,
+        params=ConsensusParams(decisions=9),
+        radio=RadioConfig(latency="exp:0.0302", loss=0.2),
+        schedule=source,
+        until=CAP,
+    )
+    assert len(source.applied) == 1
+    assert out.message is None, out.message
+
+
+def _path_gradient(n: int) -> np.ndarray:
+    """Two options falling and rising linearly along a path: the state an equal split of a
+    path settles in (robots 0..n/2-1 prefer option 1, the rest option 0)."""
+    x = np.linspace(0.1, 0.9, n)
+    return np.stack([x, 1 - x], axis=1)
+
+
+def test_a_stuck_equal_split_on_a_path_is_broken():
+    # the cause of the example above, planted: on an 18-robot path the gradient 0.1..0.9
+    # stays split 9/9 with the additive bonus only (seed 1: still split at 15 s); with the
+    # equal-size tie-break of a boundary stuck for tie_patience it commits within seconds
+    from swarm_des.testing.strategies import make_placement
+
+    pl = make_placement("line", 18, 0)
+    cfg = pl.swarm_config(awake=True, radio=RadioConfig(latency="exp:0.03"))
+    kw = {"seed": 1, "initial": _path_gradient(18), "config": cfg}
+    summary, *_ = run_consensus_sim(pl, ConsensusParams(decisions=2), **kw)
+    _check(summary, 18)
+    assert summary["commit_time"] < 10.0
+    stuck, sim, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=2, tie_patience=1e9), until=15.0, stall=0, **kw
+    )
+    assert not stuck["agreement"]
+    assert [r.decision for r in sim.protocols] == [1] * 9 + [0] * 9
+
+
+def test_equal_size_tie_break_weights_the_lowest_decision_of_a_tie():
+    # own row first; sizes 9/9 of decisions 1 and 0 tie: the decision-0 rows weigh 1.5x
+    assert rules.equal_size_tie_break([9.4, 9.4, 9.5], [9, 9, 9], [1, 1, 0]) == [9.4, 9.4, 14.25]
+    # no two decisions share a size: unchanged; two ties at once: each one's lowest key
+    assert rules.equal_size_tie_break([3.0, 2.0, 1.0], [3, 2, 1], [2, 1, 0]) == [3.0, 2.0, 1.0]
+    got = rules.equal_size_tie_break([1.0, 1.0, 2.0, 2.0, 5.0], [1, 1, 2, 2, 5], [3, 2, 1, 4, 0])
+    assert got == [1.0, 1.5, 3.0, 2.0, 5.0]
+    assert rules.equal_size_tie_break([4.0, 4.0], [4, 4], [2, 2]) == [4.0, 4.0]  # one decision
