@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Claim", "ClaimBatch", "Entry", "Final", "RootDown", "SeqDigest"]
+__all__ = ["Claim", "ClaimBatch", "Down", "Entry", "Final", "SeqDigest"]
 
 #: One entry of a view, and of a batch: ``(source, seq, role, value)``, robot ``source``
 #: holds ``role`` with preference ``value`` (its ``seq``-th claim). The claimant makes the
@@ -53,8 +53,8 @@ class ClaimBatch:
 class SeqDigest:
     """The sequence number the sender holds for every source (-1 = none), as the immutable
     bytes of an int64 array, the sender's neighbours (whom its relays reach), and the
-    finality roots it knows to have crashed (ascending; repeated here so that a lost
-    :class:`RootDown` is repaired)."""
+    robots it knows to be presumed crashed (ascending; repeated here so that a lost
+    :class:`Down` is repaired)."""
 
     data: bytes
     neighbours: tuple[int, ...] = ()
@@ -73,8 +73,9 @@ class Final:
 
 
 @dataclass(frozen=True, slots=True)
-class RootDown:
-    """The finality roots ``robots`` (ascending) are presumed crashed: the next robot by id
-    takes over the finality waves. Each robot relays it once, when it learns something new."""
+class Down:
+    """The robots ``robots`` (ascending) are presumed crashed: their claims are released
+    (their roles are free), and if the finality root is one of them the next robot by id
+    takes the finality waves over. Each robot relays it once, when it learns something new."""
 
     robots: tuple[int, ...]

@@ -30,13 +30,18 @@ Default design (robust):
   permutation with that digest. All yes means every view was the same permutation and
   nobody held a newer claim, so it can never change: the root floods ``Final`` and robots
   act on their roles.
-* **Root takeover**: a robot that presumes the finality root crashed (its neighbour, silent
-  for ``silence`` seconds) floods :class:`RootDown`, and digests repeat what is known to be
-  down. Every robot takes as root the first robot by id, from ``root`` on, not known to be
-  down; the successor's waves are numbered ``n + j / (N + 1)`` for robot ``j``, above every
-  wave it took part in and distinct from any other successor's, so two robots that
-  briefly both believe they are root cannot both succeed on the same wave number (the
-  newer wave takes the robots over and fails the older one).
+* **Crash release**: a robot that presumes a neighbour crashed (silent for ``silence``
+  seconds, or never heard from by then: it crashed before it spoke) floods :class:`Down`,
+  and digests repeat what is known to be down. A robot known to be down holds no role: its
+  claim is released from the view (its entry is kept, for anti-entropy, but not counted),
+  so a role it held, or shared with a better claim it never heard of, is free for a robot
+  that yields. The view is complete when the live robots (those not known down) hold
+  distinct roles: ``N - d`` of the ``N`` roles, ``d`` robots down, the rest stay free.
+* **Root takeover**: every robot takes as root the first robot by id, from ``root`` on,
+  not known to be down; the successor's waves are numbered ``n + j / (N + 1)`` for robot
+  ``j``, above every wave it took part in and distinct from any other successor's, so
+  two robots that briefly both believe they are root cannot both succeed on the same wave
+  number (the newer wave takes the robots over and fails the older one).
 
 A claim is made once, as an immutable :data:`Entry`: views and relayed copies share it.
 The periodic work runs on timers rather than on the control tick: a robot gossips every
@@ -64,10 +69,10 @@ from protocols.blocks.announce import Announce
 from protocols.blocks.echo_wave import EchoWave
 from protocols.blocks.reliable import ReliableLinks
 from protocols.blocks.silence import SilenceWatch
-from protocols.roles.messages import Claim, ClaimBatch, Entry, Final, RootDown, SeqDigest
+from protocols.roles.messages import Claim, ClaimBatch, Down, Entry, Final, SeqDigest
 from swarm_des.validate import check_fields
 
-__all__ = ["Claim", "ClaimBatch", "Final", "RolesParams", "RolesRobot", "RootDown", "SeqDigest"]
+__all__ = ["Claim", "ClaimBatch", "Down", "Final", "RolesParams", "RolesRobot", "SeqDigest"]
 
 _Split = tuple[tuple[int, ...], tuple[int, ...]]
 
@@ -103,7 +108,8 @@ class RolesParams:
     silence : float
         A neighbour silent this long (seconds; digests come every ``gossip`` periods) is
         presumed crashed (:class:`protocols.blocks.silence.SilenceWatch`): no more relays to it,
-        and a finality wave waiting for it fails and is retried without it. 0 = never.
+        its claim is released, and a finality wave waiting for it fails and is retried
+        without it. 0 = never; also never with ``gossip = 0`` (no heartbeat to miss).
     settle : float
         An anti-entropy answer offers only entries held at least this long (seconds):
         while a claim is younger, the neighbour that lacks it most likely has a relayed
@@ -199,7 +205,7 @@ class RolesRobot(Protocol):
         self._next_wave = 0.0
         self._flush_armed = False  # whether the "flush" timer is pending
         self.root = params.root  # who we believe starts the finality waves
-        self._down: set[int] = set()  # finality roots known to have crashed
+        self._down: set[int] = set()  # robots presumed crashed: no role, not counted
         self.news = Announce()  # the final assignment, told to every neighbour
         self._period = 0.0  # the control period, and the digests' (set at start)
         self._gossip_every = 0.0
@@ -210,7 +216,9 @@ class RolesRobot(Protocol):
         # per sender: (our neighbours that do not hear it, those that do), for its relay
         # batches and for its anti-entropy answers
         self._splits: tuple[dict[int, _Split], dict[int, _Split]] = ({}, {})
-        self.silence = SilenceWatch(0.0 if params.reference else params.silence)
+        # the digests are the heartbeat: without them a quiet live neighbour looks crashed
+        watch = 0.0 if params.reference or not params.gossip else params.silence
+        self.silence = SilenceWatch(watch)
         self.links = ReliableLinks(params.rto)
         self.wave = EchoWave(self.links, self._vote, self._decide)
 
@@ -250,6 +258,9 @@ class RolesRobot(Protocol):
         ctx.pause_ticks()
         if not self.params.reference:
             self._gossip(ctx)  # tells the neighbours whom our relays reach, from the start
+            # every robot starts at once: a neighbour not heard from within ``silence``
+            # crashed before it ever spoke, and its claim will never come
+            self.silence.expect(self.neighbours, ctx.now)
             self._period = ctx.config.control_period
             self._gossip_every = max(self.params.gossip, 1) * self._period
             # a phase of its own for every robot (the golden ratio spreads ids evenly)
@@ -260,25 +271,38 @@ class RolesRobot(Protocol):
     def role(self) -> np.ndarray:
         """The role of every robot in the view (-1 unknown), as an array."""
         if self._role_array is None:
-            self._role_array = np.array([e[2] for e in self._view], dtype=np.int64)
+            role = np.array([e[2] for e in self._view], dtype=np.int64)
+            if self._down:
+                role[list(self._down)] = -1  # released: a robot down holds no role
+            self._role_array = role
         return self._role_array
+
+    @property
+    def down(self) -> frozenset[int]:
+        """The robots this robot knows to be presumed crashed (their claims released)."""
+        return frozenset(self._down)
 
     def _set_entry(self, entry: Entry, now: float) -> None:
         """Put ``entry`` in the view (the slow path of :meth:`_merge`, which inlines it)."""
         s, q, r = entry[0], entry[1], entry[2]
-        count = self._count
-        old = self._view[s][2]
-        if old >= 0:
-            c = count[old]
-            count[old] = c - 1
-            self._ones += (c == 2) - (c == 1)
+        counted = s not in self._down  # a released claim is kept but not counted
+        if counted:
+            self._uncount(self._view[s][2])
         self._view[s] = entry
         self.seq[s] = q
         self._held_since[s] = now
         self._role_array = self._seq_bytes = None
-        c = count[r]
-        count[r] = c + 1
-        self._ones += (c == 0) - (c == 1)
+        if counted:
+            c = self._count[r]
+            self._count[r] = c + 1
+            self._ones += (c == 0) - (c == 1)
+
+    def _uncount(self, r: int) -> None:
+        """Take one claimant off role ``r`` (nothing for -1, no claim)."""
+        if r >= 0:
+            c = self._count[r]
+            self._count[r] = c - 1
+            self._ones += (c == 2) - (c == 1)
 
     def _announce(self, ctx: Context) -> None:
         if self.params.batch <= 0 or self.params.reference:
@@ -357,7 +381,7 @@ class RolesRobot(Protocol):
             self.news.heard_from(sender)
             if not self.final:
                 self._finish(ctx)
-        elif isinstance(msg, RootDown):
+        elif isinstance(msg, Down):
             self._learn_down(ctx, msg.robots)
         else:
             payload = self.links.receive(ctx, sender, msg)
@@ -402,6 +426,7 @@ class RolesRobot(Protocol):
         nd = self._nb_dist.get(sender)
         me, dist, view, seq_a = self.me, self._dist, self._view, self.seq
         count, ones, held = self._count, self._ones, self._held_since
+        down = self._down
         accepted: list[int] = []
         known: list[int] = []  # entries we hold already, in the same version
         if nd is None:  # not a neighbour of ours at the start (rare): no hop counts kept
@@ -422,18 +447,20 @@ class RolesRobot(Protocol):
             if q == own:
                 known.append(s)
             elif q > own and s != me:
+                view[s] = entry
+                seq_a[s] = q
+                held[s] = now
+                accepted.append(s)
+                if down and s in down:
+                    continue  # released: kept for anti-entropy, not counted
                 r_old = old[2]
                 if r_old >= 0:
                     c = count[r_old]
                     count[r_old] = c - 1
                     ones += (c == 2) - (c == 1)
-                view[s] = entry
-                seq_a[s] = q
-                held[s] = now
                 c = count[r]
                 count[r] = c + 1
                 ones += (c == 0) - (c == 1)
-                accepted.append(s)
         self._ones = ones
         split = self._splits[msg.answer].get(sender)
         targets, hearers = split if split is not None else self._split(sender, msg.answer)
@@ -497,11 +524,12 @@ class RolesRobot(Protocol):
         """
         me, view = self.me, self._view
         _, _, own, mine = view[me]
-        if self._count[own] < 2:
+        if self._count[own] < 2 or me in self._down:
             return
+        down = self._down
         for s in accepted:
             _, _, r, v = view[s]
-            if r == own and rules.claim_beats(v, s, mine, me):
+            if r == own and rules.claim_beats(v, s, mine, me) and s not in down:
                 self._yield(ctx)
                 return
 
@@ -568,8 +596,7 @@ class RolesRobot(Protocol):
         self.wave.drop(ctx, j)
         self.links.forget(j)
         ctx.record("presumed_crashed", neighbour=j)
-        if j == self.root:
-            self._learn_down(ctx, (j,))
+        self._learn_down(ctx, (j,))  # its claim is released everywhere, its role free
         self._arm_pulse(ctx)
 
     def _set_neighbours(self, nbs: tuple[int, ...]) -> None:
@@ -600,21 +627,29 @@ class RolesRobot(Protocol):
 
     # -- root takeover ------------------------------------------------------------------
     def _learn_down(self, ctx: Context, robots: tuple[int, ...]) -> None:
-        """Note finality roots presumed crashed; pass the news on and move the root on."""
+        """Note robots presumed crashed: release their claims, pass the news on, and move
+        the root on if it was one of them."""
         new = [j for j in robots if j not in self._down]
         if not new or self.params.reference:
             return
-        self._down.update(new)
+        for j in new:
+            self._uncount(self._view[j][2])  # before it joins _down: it was counted
+            self._down.add(j)
+        self._role_array = None
+        self._changed_at = ctx.now  # the view changed: the root waits for quiet again
+        if self.me in new:
+            # presumed crashed by a neighbour that heard nothing from us for ``silence``
+            # seconds: the others have released our claim, so we hold no role either
+            # (our views stay the same and finality can still be reached)
+            ctx.record("excluded")
         n = len(self._count)
         root = self.root
         for _ in range(n):  # at most once round the ids (all down: keep the last root)
             if root not in self._down:
                 break
-            root = (root + 1) % n
-            if root in self.silence.dropped:
-                self._down.add(root)  # we presume it crashed already: it is down too
+            root = (root + 1) % n  # (a neighbour we dropped is in _down already)
         down = tuple(sorted(self._down))
-        ctx.broadcast(RootDown(down))  # once per robot per news: a flood; digests repair
+        ctx.broadcast(Down(down))  # once per robot per news: a flood; digests repair
         if root != self.root:
             self.root = root
             ctx.record("root", root=root, down=down)
@@ -625,8 +660,9 @@ class RolesRobot(Protocol):
     # -- finality -----------------------------------------------------------------------
     @property
     def complete(self) -> bool:
-        """Whether the view is a full permutation (non-sticky)."""
-        return self._ones == len(self._count)
+        """Whether the live robots (not known down) hold distinct roles in the view: a full
+        permutation when nobody is down (non-sticky)."""
+        return self._ones == len(self._count) - len(self._down)
 
     def digest(self) -> int:
         """CRC of the view's roles and sequence numbers."""
@@ -664,10 +700,13 @@ class RolesRobot(Protocol):
             self._next_wave = ctx.now + self.params.wave_backoff
 
     def _finish(self, ctx: Context) -> None:
-        own = self._view[self.me][2]
+        own = int(self.role[self.me])  # -1 if we were presumed crashed (excluded)
         self.final = True
         self.final_time = ctx.now
-        ctx.record("final", role=own)
+        if self._down:  # the live robots hold N - d roles: say which robots are out
+            ctx.record("final", role=own, released=tuple(sorted(self._down)))
+        else:
+            ctx.record("final", role=own)
         ctx.set_state(f"final{own}")
         self.news.say(ctx, Final(self.wave.k))
         self._arm_pulse(ctx)

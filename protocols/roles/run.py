@@ -15,7 +15,7 @@ from swarm_des.networks import Placement
 from swarm_des.resources import check_memory
 from swarm_des.simulation import Simulation
 
-__all__ = ["BYTES_PER_VIEW_ENTRY", "check_assignment", "run_roles_sim"]
+__all__ = ["BYTES_PER_VIEW_ENTRY", "check_assignment", "released_robots", "run_roles_sim"]
 
 #: Every robot holds a view of every robot's claim, so a run holds N * N view entries:
 #: resident memory grew by about 82 B per entry at N = 1,000 (to t = 1 s) and 70 B at
@@ -29,26 +29,44 @@ def check_assignment(
 ) -> tuple[bool, bool, int]:
     """Observer check of a role assignment.
 
-    ``live[i]`` False marks a crashed robot: its role still counts (everyone's view holds
-    its last claim), its own frozen view does not.
+    ``live[i]`` False marks a crashed robot: its own frozen view does not count, and its
+    role counts only as the live robots' views hold it (a claim they released, -1, holds
+    no role: the live robots then share ``N - d`` roles and ``d`` roles stay free).
 
     Returns
     -------
     bijection : bool
-        Own roles form a permutation of ``0..N-1``.
+        The roles held are one-to-one and every live robot holds one: a permutation of
+        ``0..N-1`` when no claim was released.
     views_consistent : bool
-        Every robot's view equals the own roles.
+        Every live robot's view equals the roles held.
     duplicated : int
         Number of roles held by more than one robot.
     """
+    n = len(robots)
+    alive = live if live is not None else [True] * n
     # a robot that crashed before it started (me = -1) never claimed a role: -1
     own = np.array([int(r.role[r.me]) if r.me >= 0 else -1 for r in robots])
-    n = len(robots)
-    counts = np.bincount(own[own >= 0], minlength=n)
-    bijection = bool((counts == 1).all())
-    alive = live if live is not None else [True] * n
-    consistent = all((r.role == own).all() for r, a in zip(robots, alive, strict=True) if a)
+    views = [r.role for r, a in zip(robots, alive, strict=True) if a]
+    held = own.copy()
+    dead = [i for i, a in enumerate(alive) if not a]
+    if views and dead:
+        held[dead] = views[0][dead]  # as the live robots see them (released: -1)
+    counts = np.bincount(held[held >= 0], minlength=n)
+    everyone = all(held[i] >= 0 for i, a in enumerate(alive) if a)
+    bijection = bool(everyone and (counts <= 1).all() and counts.sum() == (held >= 0).sum())
+    consistent = all((v == held).all() for v in views)
     return bijection, consistent, int((counts > 1).sum())
+
+
+def released_robots(robots: list[RolesRobot], live: list[bool]) -> list[int]:
+    """The robots whose claims the live robots released (presumed crashed), ascending:
+    the union over the live robots' views (the same set in each once they are final)."""
+    out: set[int] = set()
+    for r, a in zip(robots, live, strict=True):
+        if a:
+            out.update(r.down)
+    return sorted(out)
 
 
 def run_roles_sim(
@@ -96,6 +114,7 @@ def run_roles_sim(
         finished = all(r.final for r, a in zip(robots, alive, strict=True) if a)
     final_times = [r.final_time for r, a in zip(robots, alive, strict=True) if a]
     final_time = max(final_times) if finished else math.nan
+    released = released_robots(robots, alive)
     m = result.metrics
     summary = {
         "robots": len(robots),
@@ -105,6 +124,10 @@ def run_roles_sim(
         "bijection": bijection,
         "views_consistent": consistent,
         "duplicated_roles": duplicated,
+        # robots presumed crashed and released from the views: the live robots hold
+        # N - len(released) roles, that many stay free
+        "released": released,
+        "roles_held": len(robots) - len(released),
         "finished": finished,
         "final_time": None if math.isnan(final_time) else float(final_time),
         "periods": None if math.isnan(final_time) else float(final_time / cfg.control_period),

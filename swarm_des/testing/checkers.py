@@ -193,18 +193,37 @@ class CommitWatch(Observer):
         return self.violations[0] + more
 
 
-def check_roles(own: Sequence[int], views: Mapping[int, Sequence[int]]) -> str | None:
+def check_roles(
+    own: Sequence[int], views: Mapping[int, Sequence[int]], out: Iterable[int] = ()
+) -> str | None:
     """One-to-one roles with consistent views.
 
     ``own[i]`` is robot ``i``'s role; ``views[i]`` robot ``i``'s view of everyone's role
     (give only the live robots' views). Roles must be a permutation of ``0..N-1`` and
     every view must equal ``own``.
+
+    ``out`` are robots that crashed. The live robots' views may have released a crashed
+    robot's claim (-1: it holds no role, so its role may stay free) or still hold the claim
+    it made (it crashed after the assignment settled); the views must agree on which, and
+    the roles held (released ones aside) must still be one-to-one.
     """
     n = len(own)
-    holders: dict[int, list[int]] = {}
-    for i, r in enumerate(own):
-        holders.setdefault(int(r), []).append(i)
+    role = [int(r) for r in own]
+    first = min(views) if views else None
+    outs = set(out)
     problems = []
+    for j in sorted(outs):
+        seen = role[j] if first is None else int(views[first][j])
+        if seen not in (-1, role[j]):
+            problems.append(f"crashed robot {j} holds {seen} in the views, it claimed {role[j]}")
+        role[j] = seen
+    holders: dict[int, list[int]] = {}
+    none = [i for i, r in enumerate(role) if r == -1 and i not in outs]
+    if none:
+        problems.append(f"live robots {_robots(none)} hold no role")
+    for i, r in enumerate(role):
+        if r != -1:
+            holders.setdefault(r, []).append(i)
     shared = {r: h for r, h in holders.items() if len(h) > 1}
     if shared:
         r = min(shared)
@@ -212,14 +231,14 @@ def check_roles(own: Sequence[int], views: Mapping[int, Sequence[int]]) -> str |
         if len(shared) > 1:
             problems[-1] += f" ({len(shared)} roles shared)"
     free = sorted(set(range(n)) - set(holders))
-    if free:
+    if len(free) > role.count(-1):  # a robot without a role leaves one free, no more
         problems.append(f"role(s) {_robots(free)} held by nobody")
     bad = [r for r in holders if not 0 <= r < n]
     if bad:
         problems.append(f"roles {sorted(bad)} out of range 0..{n - 1}")
     wrong = {}
     for i, view in views.items():
-        diff = [j for j in range(n) if int(view[j]) != int(own[j])]
+        diff = [j for j in range(n) if int(view[j]) != role[j]]
         if diff:
             wrong[i] = diff
     if wrong:
@@ -227,7 +246,7 @@ def check_roles(own: Sequence[int], views: Mapping[int, Sequence[int]]) -> str |
         j = wrong[i][0]
         problems.append(
             f"views of robots {_robots(wrong)} differ from the roles (robot {i} thinks robot "
-            f"{j} holds {int(views[i][j])}, it holds {int(own[j])})"
+            f"{j} holds {int(views[i][j])}, it holds {role[j]})"
         )
     return "roles: " + "; ".join(problems) if problems else None
 

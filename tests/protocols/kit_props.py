@@ -140,10 +140,11 @@ def roles_outcome(
     result = sim.run(until=until, stop_when=all_final)
     live = _live(sim)
     robots = sim.protocols
-    own = [int(r.role[r.me]) for r in robots]
+    own = [int(r.role[r.me]) if r.me >= 0 else -1 for r in robots]  # -1: crashed at 0
     finals = commits_from_trace(result.trace, kind="final", field="role")
+    crashed = sorted(set(range(len(robots))) - set(live))
     checks = [
-        check_roles(own, {i: robots[i].role for i in live}),
+        check_roles(own, {i: robots[i].role for i in live}, out=crashed),
         check_termination(finals, live, by=until, verb="knew it was final"),
         check_integrity(finals),
         check_messages(sim.counters),

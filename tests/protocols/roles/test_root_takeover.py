@@ -85,7 +85,7 @@ def test_no_crash_no_takeover(pl30):
     summary, _, result = run_roles_sim(pl30, RolesParams(), seed=3)
     assert summary["finished"]
     assert _roots(result) == []
-    assert summary["messages_by_kind"]["by_kind"].get("RootDown") is None
+    assert summary["messages_by_kind"]["by_kind"].get("Down") is None
 
 
 @pytest.mark.slow
@@ -93,13 +93,12 @@ def test_no_crash_no_takeover(pl30):
 @given(
     pl=placements(("trigrid", "geometric"), min_size=3, max_size=40),
     seed=st.integers(0, 2**16),
-    crash_at=st.floats(0.25, 2.5),
+    crash_at=st.floats(0.0, 2.5),
     loss=st.sampled_from((0.0, 0.05, 0.1)),
 )
 def test_property_a_root_crash_at_any_moment_still_ends_one_to_one(pl, seed, crash_at, loss):
-    # on any network that the crash leaves connected, at any moment of the run after the
-    # first claims went round (0.25 s, five control periods); an earlier crash is the open
-    # bug pinned by test_a_root_crashed_in_its_first_claims_blocks_finality below
+    # on any network that the crash leaves connected, at any moment of the run from the
+    # start (a crash at 0.0 s: the root never speaks) to well after the first waves
     rest = pl.graph.copy()
     rest.remove_node(0)
     assume(nx.is_connected(rest))
@@ -109,6 +108,32 @@ def test_property_a_root_crash_at_any_moment_still_ends_one_to_one(pl, seed, cra
         params=RolesParams(),
         radio=RadioConfig(loss=loss),
         faults=FaultConfig(crashes=(Crash(robot=0, time=crash_at),)),
+        until=UNTIL,
+    )
+    assert out.message is None, out.message
+
+
+@pytest.mark.slow
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    pl=placements(("trigrid", "geometric"), min_size=3, max_size=40),
+    seed=st.integers(0, 2**16),
+    victim=st.integers(0, 39),
+    crash_at=st.floats(0.0, 0.4),
+)
+def test_property_any_robot_crashed_in_its_first_claims_is_released(pl, seed, victim, crash_at):
+    # any robot (not only the root), crashed before it spoke or while its first claims
+    # and yields are on their way: the live robots still end one-to-one, every one final
+    victim %= len(pl.positions)
+    rest = pl.graph.copy()
+    rest.remove_node(victim)
+    assume(nx.is_connected(rest))
+    out = roles_outcome(
+        pl,
+        seed=seed,
+        params=RolesParams(),
+        radio=RadioConfig(loss=0.05),
+        faults=FaultConfig(crashes=(Crash(robot=victim, time=crash_at),)),
         until=UNTIL,
     )
     assert out.message is None, out.message
@@ -135,11 +160,7 @@ _EARLY = (  # a 17-robot geometric network Hypothesis found on a fresh clone
 )
 
 
-@pytest.mark.xfail(strict=True, reason="open bug: a root crashed in its first claims keeps a role")
-def test_a_root_crashed_in_its_first_claims_blocks_finality():
-    # Crashed at 0.0625 s, robot 0's claim on role 9 stays in every view, robot 16 holds 9
-    # too and role 3 is nobody's: the successor root's waves never see a permutation, so the
-    # live robots never learn it is final. The same crash at 0.1 s or later ends one-to-one.
+def _early_placement():
     pos = np.array(_EARLY)
     g = nx.Graph()
     g.add_nodes_from(range(len(pos)))
@@ -149,22 +170,56 @@ def test_a_root_crashed_in_its_first_claims_blocks_finality():
         for j in range(i + 1, len(pos))
         if np.hypot(*(pos[i] - pos[j])) <= 0.65 + 1e-9
     )
-    pl = Placement(positions=pos, comm_range=0.65, arena=(4.16, 3.1013328398716324), graph=g)
+    return Placement(positions=pos, comm_range=0.65, arena=(4.16, 3.1013328398716324), graph=g)
+
+
+def test_a_root_crashed_in_its_first_claims_is_released_and_taken_over():
+    # Crashed at 0.0625 s, robot 0's claim on role 9 reached every view, and robot 16 holds
+    # 9 too with a better claim that robot 0 never heard of (it would have yielded). Until
+    # the claims of presumed-crashed robots were released, role 9 stayed shared and role 3
+    # nobody's in every view, so the successor's waves never saw a permutation.
+    crash = FaultConfig(crashes=(Crash(robot=0, time=0.0625),))
     out = roles_outcome(
-        pl,
+        _early_placement(),
         seed=3,
         params=RolesParams(),
-        radio=RadioConfig(loss=0.0),
-        faults=FaultConfig(crashes=(Crash(robot=0, time=0.0625),)),
+        radio=RadioConfig(),
+        faults=crash,
         until=UNTIL,
     )
     assert out.message is None, out.message
+    views = [out.sim.protocols[i].role for i in range(1, 17)]
+    assert all(v[0] == -1 for v in views)  # robot 0's claim released everywhere
+    assert sorted(int(v[i]) for v, i in zip(views, range(1, 17), strict=True))[0] >= 0
+    finals = [e for e in out.result.trace if e.kind == "final"]
+    assert len(finals) == 16 and all(e.get("released") == (0,) for e in finals)
+    # the test can fail: without crash detection the claim is never released
+    blocked = roles_outcome(
+        _early_placement(),
+        seed=3,
+        params=RolesParams(silence=0.0),
+        radio=RadioConfig(),
+        faults=crash,
+        until=10.0,
+    )
+    assert blocked.message is not None and "held by robots" in blocked.message
 
 
-def test_a_robot_that_crashes_before_it_starts_is_reported_not_a_traceback(pl30):
-    # its claim never exists, so no view becomes a permutation of N roles and nobody is
-    # final (a known limit: issue 15's "robots that crash before they ever speak"); the
-    # observer reports that instead of failing on the robot's empty view
-    summary, _, _ = _crashed(pl30, [(5, 0.0)], until=5.0)
+@pytest.mark.parametrize("robot", [5, 0])
+def test_a_robot_that_crashes_before_it_speaks_leaves_n_minus_1_roles(pl30, robot):
+    # its claim never exists: its neighbours, which never heard from it, presume it crashed
+    # after ``silence`` seconds and the news releases it everywhere, so the 29 live robots
+    # end one-to-one on 29 of the 30 roles (robot 0 is also the finality root)
+    summary, sim, result = _crashed(pl30, [(robot, 0.0)])
     assert summary["crashed"] == 1
-    assert not summary["bijection"] and not summary["finished"]
+    assert summary["bijection"] and summary["views_consistent"] and summary["finished"], summary
+    assert summary["released"] == [robot] and summary["roles_held"] == 29
+    assert summary["final_time"] < 3.0 + 3.0  # silence + slack
+    live = [p for i, p in enumerate(sim.protocols) if i != robot]
+    roles = sorted(int(p.role[p.me]) for p in live)
+    assert len(set(roles)) == 29 and all(0 <= r < 30 for r in roles)
+    noticed = {e.robot for e in result.trace if e.kind == "presumed_crashed"}
+    assert noticed == set(pl30.graph.neighbors(robot))
+    # without crash detection nobody is final (the test above can fail)
+    blocked, _, _ = _crashed(pl30, [(robot, 0.0)], params=RolesParams(silence=0.0), until=5.0)
+    assert not blocked["finished"] and blocked["released"] == []
