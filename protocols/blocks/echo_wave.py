@@ -4,10 +4,12 @@ A root starts wave ``k`` with a payload; every robot takes the first sender as i
 *votes* on the payload (the protocol decides, and may freeze its state while it votes yes),
 forwards the probe to its other neighbours, and echoes the conjunction of its subtree's
 votes to its parent. When the root has every echo it knows whether *every* robot voted
-yes, and how many robots voted (:attr:`EchoWave.count`). Because each yes-voter holds its
-vote until it hears the wave's outcome, a yes from everyone means everyone held the same
-thing at the instant the root decided: the basis of termination (consensus) and finality
-(role assignment) detection.
+yes, how many robots voted (:attr:`EchoWave.count`) and the latest *stamp* any of them
+reported (:attr:`EchoWave.latest`: consensus stamps the time its neighbour set last
+changed, so a root knows how long its wave's part has been cut off). Because each
+yes-voter holds its vote until it hears the wave's outcome, a yes from everyone means
+everyone held the same thing at the instant the root decided: the basis of termination
+(consensus) and finality (role assignment) detection.
 
 A robot may also *defer* its vote (``vote`` returns ``None``) and cast it later with
 :meth:`EchoWave.cast`: the probe still travels on at once, so a wave can go out while the
@@ -21,6 +23,7 @@ once to a live neighbour, so the wave survives loss, duplication and reordering.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -42,12 +45,13 @@ class Probe:
 @dataclass(frozen=True, slots=True)
 class WaveEcho:
     """Answer to a probe of wave ``k``: ``ok`` for the whole subtree, or not a child;
-    ``count`` robots voted in the subtree."""
+    ``count`` robots voted in the subtree; ``latest`` is the largest stamp among them."""
 
     k: Any
     ok: bool
     child: bool
     count: int = 0
+    latest: float = -math.inf
 
 
 class EchoWave:
@@ -71,6 +75,10 @@ class EchoWave:
         wave refuses to start or join while they are unknown (``None``): with none at all
         the root would decide at once, counting only itself. Pass ``()`` for a robot that
         really is alone.
+    stamp : callable, optional
+        ``stamp(ctx) -> float``, read when the robot echoes (or decides, at the root):
+        the wave carries the largest stamp of its robots to the root
+        (:attr:`latest`). Without it every robot stamps ``-inf``.
 
     Notes
     -----
@@ -96,6 +104,8 @@ class EchoWave:
         "voted",
         "no_wave",
         "count",
+        "stamp",
+        "latest",
     )
 
     def __init__(
@@ -105,8 +115,11 @@ class EchoWave:
         decide: Callable[[Context, int, Any, bool], None],
         no_wave: Any = -1,
         neighbours: tuple[int, ...] | None = None,
+        stamp: Callable[[Context], float] | None = None,
     ) -> None:
         self.links = links
+        self.stamp = stamp
+        self.latest = -math.inf  # the largest stamp in our subtree (at the root: the wave)
         self.vote = vote
         self.decide = decide
         self.neighbours: tuple[int, ...] | None = neighbours
@@ -163,6 +176,7 @@ class EchoWave:
             )
         self.k, self.payload, self.parent = k, payload, parent
         self.count = 1
+        self.latest = -math.inf
         self.pending = {j for j in self.neighbours if j != parent}
         self.echoed = False
         vote = self.vote(ctx, k, payload)
@@ -189,6 +203,8 @@ class EchoWave:
                 self.pending.discard(sender)
                 self.ok = self.ok and msg.ok
                 self.count += msg.count
+                if msg.latest > self.latest:
+                    self.latest = msg.latest
                 self._maybe_finish(ctx)
             return True
         return False
@@ -209,7 +225,10 @@ class EchoWave:
         if self.ok and (self.pending or not self.voted):
             return
         self.echoed = True
+        if self.stamp is not None:
+            self.latest = max(self.latest, self.stamp(ctx))
         if self.is_root:
             self.decide(ctx, self.k, self.payload, self.ok)
         else:
-            self.links.send(ctx, self.parent, WaveEcho(self.k, self.ok, True, self.count))
+            echo = WaveEcho(self.k, self.ok, True, self.count, self.latest)
+            self.links.send(ctx, self.parent, echo)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -24,6 +25,9 @@ class State(NamedTuple):
     group: Any  # GroupReport on a graph, ArcReport on a loop
     aborted: tuple[int, int]
     fixed: bool = False  # the sender's distribution will never change again (stubborn)
+    #: the latest time the sender knows of at which a robot of its part presumed a
+    #: neighbour crashed or took one back (-inf: none): a part cut off learns it is cut
+    cut: float = -math.inf
 
 
 @dataclass(frozen=True, slots=True)

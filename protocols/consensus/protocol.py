@@ -21,6 +21,14 @@ what changes is *when* it is applied, so that stale information cannot do harm:
   COMMIT (if over half of N voted: a wave inside a partition cannot commit a minority);
   otherwise it floods an abort (in the state messages) and retries. Hence no robot
   commits while another robot's argmax differs.
+* parts (crash cuts, partitions longer than ``silence``): a wave that reached no
+  majority still commits if every robot in it voted yes and none of them has changed
+  its set of presumed-crashed neighbours for ``part_quiet`` seconds (the echoes carry the
+  latest change). With no change at all a yes from everyone reached every robot of the
+  network, so a wave short of N robots is bounded by silent links: it covered its whole
+  part, which decides on its own. Each part's leader learns of the cut from the state
+  messages (``State.cut``). A robot told a commit by a wave it did not vote in (a part
+  it was cut from, after the cut healed) adopts it and says so (``adopted``).
 """
 
 from __future__ import annotations
@@ -113,6 +121,13 @@ class ConsensusParams:
         with ``tie_break``). The additive bonus alone is too small to move two large equal
         groups: an 18-robot path split 9/9 stayed split for 600 s. Normal boundaries move
         within a few periods, so the rule only acts on boundaries that are stuck.
+    part_quiet : float
+        A wave that reached no majority of N commits only if no robot in it presumed a
+        neighbour crashed, or took one back, for this long (seconds): its part is cut
+        off (a crash cut or a partition longer than ``silence``) and decides on its own.
+        A live neighbour is presumed crashed only after ``silence`` seconds with every
+        message lost; two sides of one connected part commit two decisions only if
+        every message across them is lost for ``silence + part_quiet`` seconds.
     """
 
     decisions: int = 2
@@ -132,6 +147,7 @@ class ConsensusParams:
     senior_leader: bool = False
     silence: float = 3.0
     tie_patience: float = 1.0
+    part_quiet: float = 3.0
 
     def __post_init__(self) -> None:
         check_fields(
@@ -139,7 +155,9 @@ class ConsensusParams:
             integers={"decisions": 2, "heartbeat": 1, "root": 0},
             choices={"host_weight": ("group", "one")},
             positive=("rto", "wave_fallback"),
-            non_negative=("fresh", "wave_backoff", "patience", "silence", "tie_patience"),
+            non_negative=(
+                "fresh", "wave_backoff", "patience", "silence", "tie_patience", "part_quiet",
+            ),
             fractions=("wave_quorum",),
             flags=(
                 "tie_break", "eager_groups", "push_majority", "eager_update", "senior_leader",
@@ -202,6 +220,7 @@ class ConsensusRobot(Protocol):
         self.dec_since = 0  # version at which the current argmax appeared
         self.committed = -1
         self.commit_time = math.nan
+        self.adopted = False  # committed to a decision of a wave it was not in
         self.updates = 0
         self.sharpenings = 0
         self.neighbours: tuple[int, ...] = ()
@@ -226,6 +245,9 @@ class ConsensusRobot(Protocol):
         self._frozen_wave = NO_WAVE  # the wave we hold our argmax for
         self._aborted = NO_WAVE  # the newest wave known to have failed
         self._commit_wave = NO_WAVE
+        self._yes_waves: set[tuple[int, int]] = set()  # waves we voted yes in
+        self._changed = -math.inf  # when we last presumed a neighbour crashed or took it back
+        self._cut_seen = -math.inf  # the latest such change we know of in our part
         self._frozen_since = math.inf
         self._next_wave = 0.0
         self._failed_waves = 0  # our own waves that failed in a row (the backoff doubles)
@@ -235,7 +257,9 @@ class ConsensusRobot(Protocol):
         self.tree: GroupTree | None = None
         self.silence = SilenceWatch(params.silence)  # neighbours presumed crashed
         self.links = ReliableLinks(params.rto)
-        self.wave = EchoWave(self.links, self._vote, self._decide, no_wave=NO_WAVE)
+        self.wave = EchoWave(
+            self.links, self._vote, self._decide, no_wave=NO_WAVE, stamp=self._stamp
+        )
 
     # -- life cycle ---------------------------------------------------------------------
     def on_start(self, ctx: Context) -> None:
@@ -281,7 +305,7 @@ class ConsensusRobot(Protocol):
         elif isinstance(msg, Commit):
             self.news.heard_from(sender)
             if self.committed < 0:
-                self._commit(ctx, msg.k, msg.decision)
+                self._commit(ctx, msg.k, msg.decision, told=True)
         else:
             payload = self.links.receive(ctx, sender, msg)
             if payload is not None:
@@ -321,6 +345,8 @@ class ConsensusRobot(Protocol):
             groups[j] = rep
             self._to_learn.append((j, rep))
             self._tree_dirty = True
+        if msg.cut > self._cut_seen:
+            self._cut_seen = msg.cut
         if msg.aborted > self._aborted:
             self._aborted = msg.aborted
             self._dirty = True
@@ -399,7 +425,10 @@ class ConsensusRobot(Protocol):
         report = self.tree.report
         if self.params.push_majority:
             self._sent_sub = report.sub  # (loop robots' arc reports have no subtrees)
-        ctx.broadcast(State(self._seq, self.version, self.p, echo, report, self._aborted, fixed))
+        msg = State(
+            self._seq, self.version, self.p, echo, report, self._aborted, fixed, self._cut_seen
+        )
+        ctx.broadcast(msg)
         self._dirty = False
         self._ticks_quiet = 0
 
@@ -416,6 +445,7 @@ class ConsensusRobot(Protocol):
         self.tree.retire(j)  # its leader claims, still relayed by others, are ghosts now
         self._recount_news()
         self._tree_dirty = self._dirty = True
+        self._neighbours_changed(ctx)
         ctx.record("presumed_crashed", neighbour=j)
 
     def _readmit(self, ctx: Context, j: int) -> None:
@@ -423,7 +453,22 @@ class ConsensusRobot(Protocol):
         self._set_neighbours(tuple(sorted((*self.neighbours, j))))
         if self.wave.active:
             self.wave.ok = False  # it may have missed this wave: vote it down, retry later
+        self._neighbours_changed(ctx)
         ctx.record("readmitted", neighbour=j)
+
+    def _neighbours_changed(self, ctx: Context) -> None:
+        """Our set of presumed-crashed neighbours changed: a wave's part is not quiet."""
+        self._changed = self._cut_seen = ctx.now
+        self._dirty = True  # tell the part (State.cut)
+
+    def _stamp(self, ctx: Context) -> float:
+        """What our echoes carry to the wave's root: when our neighbour set last changed."""
+        return self._changed
+
+    def _cut_quiet(self, now: float) -> bool:
+        """Whether our part is known to be cut off and has been quiet for ``part_quiet``."""
+        cut = self._cut_seen
+        return cut > -math.inf and now - cut >= self.params.part_quiet
 
     def _set_neighbours(self, nbs: tuple[int, ...]) -> None:
         self.neighbours = nbs
@@ -574,6 +619,11 @@ class ConsensusRobot(Protocol):
         self._dirty = True
 
     @property
+    def commit_wave(self) -> tuple[int, int]:
+        """The wave whose decision we committed (``NO_WAVE`` until we commit)."""
+        return self._commit_wave
+
+    @property
     def settled(self) -> bool:
         """Rule (iii): every neighbour reports our argmax and has seen it."""
         nb_msg, me, since = self._nb_msg, self.me, self.dec_since
@@ -596,7 +646,7 @@ class ConsensusRobot(Protocol):
         assert self.tree is not None
         whole = self.tree.report.size >= self.params.wave_quorum * ctx.config.robots
         waited = ctx.now - self._settled_since >= self.params.wave_fallback
-        waited = waited and self._fallback_allowed()
+        waited = waited and (self._fallback_allowed() or self._cut_quiet(ctx.now))
         if ctx.now >= self._next_wave and (whole or waited):
             count = max(self.wave.k[0], self._aborted[0]) + 1
             ctx.record("wave_start", k=(count, self.me), decision=int(self._wave_value()))
@@ -631,6 +681,7 @@ class ConsensusRobot(Protocol):
     def _freeze(self, ctx: Context, k: tuple[int, int]) -> None:
         """Hold the argmax until wave k's outcome is known (a yes vote)."""
         self._frozen_wave = k
+        self._yes_waves.add(k)
         self._frozen_since = ctx.now
 
     def _reconsider_vote(self, ctx: Context) -> None:
@@ -648,8 +699,18 @@ class ConsensusRobot(Protocol):
     def _decide(self, ctx: Context, k: tuple[int, int], decision: Any, ok: bool) -> None:
         # a wave that reached no majority of the N robots may have run inside a partition
         # (or on stale size estimates): the robots cut off could hold another decision
-        ok = ok and 2 * self.wave.count > ctx.config.robots
-        ctx.record("wave", k=k, decision=int(decision), ok=ok, voters=self.wave.count)
+        wave = self.wave
+        majority = 2 * wave.count > ctx.config.robots
+        # ... unless it reached a whole part that has been cut off and quiet long enough
+        # (with no change at all, a yes from everyone reached every robot: no part)
+        latest = wave.latest
+        part = ok and not majority and -math.inf < latest <= ctx.now - self.params.part_quiet
+        ok = ok and (majority or part)
+        ctx.record("wave", k=k, decision=int(decision), ok=ok, voters=wave.count)
+        if part:
+            ctx.record(
+                "part", k=k, decision=int(decision), voters=wave.count, quiet_since=wave.latest
+            )
         if ok:
             self._commit(ctx, k, int(decision))
             return
@@ -661,11 +722,17 @@ class ConsensusRobot(Protocol):
         self._settled_since = math.inf
         self._broadcast(ctx)
 
-    def _commit(self, ctx: Context, k: tuple[int, int], decision: int) -> None:
+    def _commit(self, ctx: Context, k: tuple[int, int], decision: int, told: bool = False) -> None:
         self.committed = decision
         self._commit_wave = k
         self.commit_time = ctx.now
-        ctx.record("commit", k=k, decision=decision, own=self.decision)
+        if told and k not in self._yes_waves:
+            # a wave we were not in: a part we were cut from decided (and the cut healed
+            # before our part did): adopt its decision, and say so
+            self.adopted = True
+            ctx.record("commit", k=k, decision=decision, own=self.decision, adopted=True)
+        else:
+            ctx.record("commit", k=k, decision=decision, own=self.decision)
         ctx.set_state(f"committed{decision}")
         self.news.say(ctx, Commit(k, decision))
 

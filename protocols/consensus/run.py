@@ -36,25 +36,38 @@ class AgreementWatch(Observer):
     """Exact time of first global agreement, from the robots' state-change events, and an
     exact check, at every commit event, that no robot's argmax differs from the commit.
 
-    "No robot" means every live robot the committer can still reach through live robots
-    of ``graph``: robots that crashes cut off for good can never be told anything."""
+    "No robot" means every live robot of the *part* the decision was made in: the robots
+    the wave's root could reach at that instant through live robots of ``graph`` and
+    links no partition of ``partitions`` cut. Robots that crashes or partitions cut off
+    can be told nothing, and decide in their own part. A robot that adopts a decision of
+    another part (told it after the cut healed; the event says ``adopted``) is recorded
+    in :attr:`adopted`, not checked.
 
-    def __init__(self, robots: int, graph: nx.Graph | None = None) -> None:
+    Attributes
+    ----------
+    decided : dict
+        Wave ``k`` -> ``(time, decision, robots of its part)`` at the root's commit.
+    adopted : list of int
+        The robots that adopted another part's decision.
+    """
+
+    def __init__(
+        self, robots: int, graph: nx.Graph | None = None, partitions: tuple[Any, ...] = ()
+    ) -> None:
         self.decision: dict[int, int] = {}
         self.count: dict[int, int] = {}
         self.robots = robots
         self.graph = graph
+        self.partitions = tuple(partitions)
         self.first = math.nan
         self.early_commit = False
-        self._parts: tuple[frozenset[int], list[set[int]]] | None = None
+        self.decided: dict[Any, tuple[float, int, frozenset[int]]] = {}
+        self.adopted: list[int] = []
+        self._parts: tuple[Any, list[set[int]]] | None = None
 
     def on_event(self, sim: Simulation, event: TraceEvent) -> None:
         if event.kind == "commit":
-            # exact check at the instant of every commit: no live robot's argmax may differ
-            decision = event.get("decision")
-            others = self._reachable(sim, event.robot)
-            if any(sim.protocols[i].decision != decision for i in others):
-                self.early_commit = True
+            self._on_commit(sim, event)
             return
         if not math.isnan(self.first):
             return
@@ -83,16 +96,39 @@ class AgreementWatch(Observer):
         if self.count[new] == self.robots:
             self.first = event.time
 
+    def _on_commit(self, sim: Simulation, event: TraceEvent) -> None:
+        """Exact check at the instant of every commit: no robot of the decision's part
+        may hold another argmax (the root's commit fixes the part; later commits of the
+        same wave are checked against that part)."""
+        decision = event.get("decision")
+        if event.get("adopted"):
+            self.adopted.append(event.robot)
+            return
+        k = event.get("k")
+        if k not in self.decided:
+            part = frozenset(self._reachable(sim, event.robot))
+            self.decided[k] = (event.time, int(decision), part)
+        part = self.decided[k][2]
+        protocols, robots = sim.protocols, sim.robots
+        if any(protocols[i].decision != decision for i in part if not robots[i].crashed):
+            self.early_commit = True
+
     def parts(self, sim: Simulation) -> list[set[int]]:
-        """The live robots, split where crashes cut the network (observer side)."""
+        """The live robots, split where crashes and the partitions active now cut the
+        network (observer side)."""
+        now = sim.now
         crashed = frozenset(i for i, rb in enumerate(sim.robots) if rb.crashed)
-        if self._parts is None or self._parts[0] != crashed:
-            if not crashed or self.graph is None:
+        active = tuple(p for p in self.partitions if p.start <= now < p.end)
+        key = (crashed, active)
+        if self._parts is None or self._parts[0] != key:
+            if (not crashed and not active) or self.graph is None:
                 found = [set(range(len(sim.robots))) - crashed]
             else:
-                live = self.graph.subgraph(i for i in self.graph if i not in crashed)
+                live = nx.Graph(self.graph.subgraph(i for i in self.graph if i not in crashed))
+                cut = [(a, b) for a, b in live.edges if any(p.cuts(a, b, now) for p in active)]
+                live.remove_edges_from(cut)
                 found = [set(c) for c in nx.connected_components(live)]
-            self._parts = (crashed, found)
+            self._parts = (key, found)
         return self._parts[1]
 
     def _reachable(self, sim: Simulation, robot: int) -> list[int]:
@@ -109,36 +145,46 @@ class ConsensusStall:
 
     Progress is a new record of the largest same-decision count among the live robots, or
     of the number of committed robots. A run with neither for ``seconds``
-    is stalled: two groups locked against each other, or a part that crashes cut off and
-    that can never commit (its waves cannot reach a majority). The robots' own time-outs
-    get their time on top: a crash moves the last progress to the crash plus the silence
-    time-out and the wave fall-back (until then, waves may wait for the crashed robot),
-    and once all robots agreed, failed waves may back off for up to twice the fall-back.
+    is stalled: two groups locked against each other, or waves that wait for a robot
+    that never answers. The robots' own time-outs get their time on top: a crash, or the
+    start of a partition, moves the last progress to that time plus the silence
+    time-out, the quiet time a cut-off part waits before it decides on its own and the
+    wave fall-back (until then, waves may wait for the robots cut off), and once all
+    robots agreed, failed waves may back off for up to twice the fall-back.
 
     Parameters
     ----------
     seconds : float
         The window in simulated seconds; 0 never stalls.
     params : ConsensusParams
-        The robots' time-outs (``silence``, ``wave_fallback``).
+        The robots' time-outs (``silence``, ``part_quiet``, ``wave_fallback``).
+    partitions : tuple of Partition, optional
+        The run's partitions (the observer knows the fault plan; the robots do not).
     """
 
-    def __init__(self, seconds: float, params: ConsensusParams) -> None:
+    def __init__(
+        self, seconds: float, params: ConsensusParams, partitions: tuple[Any, ...] = ()
+    ) -> None:
         self.window = seconds
-        self.crash_grace = params.silence + params.wave_fallback
+        self.crash_grace = params.silence + params.part_quiet + params.wave_fallback
+        self._cuts = sorted(p.start for p in partitions)  # partition starts not yet passed
         self.agreed_grace = 2 * params.wave_fallback
         self.best = (-1.0, -1)  # records: largest agreeing share, committed robots
         self.last = 0.0
         self.crashes = 0
         self.stalled = False
 
-    def check(self, now: float, agreeing: float, committed: int, crashes: int, agreed: bool) -> bool:
+    def check(
+        self, now: float, agreeing: float, committed: int, crashes: int, agreed: bool
+    ) -> bool:
         """Whether the run has stalled by ``now`` (call once per control period)."""
         if self.window <= 0:
             return False
         if crashes > self.crashes:
             self.crashes = crashes
             self.last = max(self.last, now + self.crash_grace)
+        while self._cuts and self._cuts[0] <= now:
+            self.last = max(self.last, self._cuts.pop(0) + self.crash_grace)
         share, done = self.best
         if agreeing > share or committed > done:
             self.best = (max(share, agreeing), max(done, committed))
@@ -170,13 +216,17 @@ class ConsensusMetrics:
         self.groups.append(count)
         self.entropy_sum.append(_entropy_sum([r.p for r in robots if r.p is not None]))
         self.agreeing.append(float(np.bincount(dec).max() / len(dec)))
-        for part in watch.parts(sim):
-            members = [sim.protocols[i] for i in part]
-            committed = {r.committed for r in members if r.committed >= 0}
-            if committed and (
-                len(committed) > 1 or any(r.decision not in committed for r in members)
-            ):
-                self.early_commit = True  # a robot committed while some argmax differs
+        protocols, crashed = sim.protocols, [rb.crashed for rb in sim.robots]
+        for _, decision, part in watch.decided.values():
+            # every live robot of the part a decision was made in holds it, committed or
+            # not yet told (a robot of another part that adopted it later may not have)
+            for i in part:
+                r = protocols[i]
+                if crashed[i] or r.adopted:
+                    continue
+                if r.decision != decision or r.committed not in (-1, decision):
+                    self.early_commit = True  # a robot committed while some argmax differs
+                    return
 
 
 def _entropy_sum(rows: list[np.ndarray]) -> float:
@@ -229,12 +279,12 @@ def run_consensus_sim(
         row = None if initial is None else initial[i]
         return robot_type(params, row, stub.get(i), force.get(i))
 
-    watch = AgreementWatch(cfg.robots, placement.graph)
+    watch = AgreementWatch(cfg.robots, placement.graph, cfg.faults.partitions)
     sim = Simulation(cfg, factory, seed=seed, positions=placement.positions, observers=(watch,))
     edges = np.array(sorted(placement.graph.edges), dtype=np.int64).reshape(-1, 2)
     metrics = ConsensusMetrics()
 
-    stalls = ConsensusStall(stall, params)
+    stalls = ConsensusStall(stall, params, cfg.faults.partitions)
 
     def observe(s: Simulation) -> bool:
         metrics.sample(s, edges, watch)
@@ -260,6 +310,7 @@ def run_consensus_sim(
     decisions = {r.committed for r in robots}
     commit_time = max(r.commit_time for r in robots) if done else math.nan
     metrics.first_agreement_time = watch.first
+    parts = decided_parts(sim, watch)
     summary = {
         "robots": len(sim.protocols),
         "crashed": len(sim.protocols) - len(robots),
@@ -273,6 +324,7 @@ def run_consensus_sim(
         "periods": _num(commit_time / cfg.control_period),
         "first_agreement_periods": _num(metrics.first_agreement_time / cfg.control_period),
         "early_commit": metrics.early_commit or watch.early_commit,
+        "parts": parts,
         "messages_sent": result.metrics["messages_sent"],
         "messages_by_kind": result.metrics["messages"],
         "updates": sum(r.updates for r in robots),
@@ -281,6 +333,36 @@ def run_consensus_sim(
         "wall_s": round(wall, 6),
     }
     return summary, sim, result, metrics
+
+
+def decided_parts(sim: Simulation, watch: AgreementWatch) -> list[dict[str, Any]]:
+    """One record per decision the live robots committed: the robots (those that adopted
+    it from another part listed apart), the decision, when its root decided and when the
+    last robot committed; then the live robots that never committed, if any (observer
+    side). One connected part per decision unless a partition healed in between."""
+    live = _live(sim)
+    out: list[dict[str, Any]] = []
+    by_wave: dict[Any, list[ConsensusRobot]] = {}
+    for r in live:
+        if r.committed >= 0:
+            by_wave.setdefault(r.commit_wave, []).append(r)
+    for k in sorted(by_wave):
+        members = by_wave[k]
+        decided = watch.decided.get(k)
+        out.append(
+            {
+                "robots": sorted(r.me for r in members if not r.adopted),
+                "adopted": sorted(r.me for r in members if r.adopted),
+                "decision": int(members[0].committed),
+                "decided_at": None if decided is None else float(decided[0]),
+                "commit_time": float(max(r.commit_time for r in members)),
+            }
+        )
+    waiting = sorted(r.me for r in live if r.committed < 0)
+    if waiting:
+        none = {"decision": None, "decided_at": None, "commit_time": None}
+        out.append({"robots": waiting, "adopted": [], **none})
+    return out
 
 
 def _check_robot_ids(n: int, **tables: dict[int, Any]) -> None:

@@ -81,13 +81,43 @@ def test_bad_forced_and_stubborn_flags_name_the_flag(capsys):
 
 
 def test_until_inf_ends_by_the_stall_stop(capsys):
-    # robot 20 is a cut vertex of 30-1: crashed at t = 0 it cuts 4 robots off, which can
-    # never commit; with --until inf only the stall stop ends the run
-    argv = ["run", "consensus", "--network", "30-1", "--seed", "1", "--crash", "20@0"]
-    assert main([*argv, "--until", "inf", "--json", "--quiet"]) == 0
+    # two stubborn robots of different options: agreement can never come, and with
+    # --until inf only the stall stop ends the run
+    argv = ["run", "consensus", "--network", "30-1", "--seed", "1"]
+    stubborn = ["--stubborn", "0:0", "--stubborn", "29:1"]
+    assert main([*argv, *stubborn, "--until", "inf", "--json", "--quiet"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["stop_reason"] == "stalled" and not summary["agreement"]
     assert summary["sim_time"] < 20.0
+    assert summary["parts"][-1]["decision"] is None  # the robots that never committed
+
+
+def test_a_cut_vertex_crashed_at_start_ends_in_one_decision_per_part(capsys):
+    # robot 20 is a cut vertex of 30-1: crashed at t = 0 it cuts 4 robots off, which
+    # decide on their own once their part has been quiet (they used to stall)
+    argv = ["run", "consensus", "--network", "30-1", "--seed", "1", "--crash", "20@0"]
+    assert main([*argv, "--until", "inf", "--json", "--quiet"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["stop_reason"] == "stop_when" and not summary["early_commit"]
+    assert sorted(len(p["robots"]) for p in summary["parts"]) == [4, 25]
+    assert all(p["decision"] is not None for p in summary["parts"])
+
+
+def test_a_partition_for_good_from_the_cli_records_each_part(capsys, tmp_path):
+    # the 10 left-most robots of 30-1 cut off from 0.5 s on: two parts, one decision each,
+    # in the printed summary and the run folder's summary.json
+    side = "0,1,3,14,20,21,22,23,24,26"
+    argv = ["run", "consensus", "--network", "30-1", "--seed", "1", "--decisions", "3"]
+    out = tmp_path / "run"
+    assert (
+        main([*argv, "--partition", f"{side}@0.5:1e6", "--json", "--quiet", "--out", str(out)]) == 0
+    )
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["stop_reason"] == "stop_when" and not summary["early_commit"]
+    parts = sorted(summary["parts"], key=lambda p: len(p["robots"]))
+    assert parts[0]["robots"] == [int(i) for i in side.split(",")] and len(parts[1]["robots"]) == 20
+    assert all(p["decision"] is not None and p["commit_time"] < 12.0 for p in parts)
+    assert json.loads((out / "summary.json").read_text())["parts"] == summary["parts"]
 
 
 def test_stall_flag_is_checked(capsys):

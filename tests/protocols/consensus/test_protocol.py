@@ -221,19 +221,20 @@ def test_observer_catches_a_protocol_that_commits_early():
     assert summary["early_commit"] or not summary["agreement"]
 
 
-@pytest.mark.parametrize("when", ["early", "mid-wave"])
+@pytest.mark.parametrize("when", ["never-spoke", "early", "mid-wave"])
 def test_a_crashed_neighbour_is_dropped_and_the_others_commit(when):
     # robot 1 (a neighbour of the wave root, not a cut vertex of 30-1) crashes before the
-    # commit: early (0.3 s), or 4 ms after the first wave of the crash-free run starts,
-    # before its probe can reach robot 1 (latency >= 5 ms), so that wave waits for its
-    # echo. Without crash detection nobody ever commits; with it
+    # commit: at 0 s, before it ever spoke (its neighbours wait for its first message
+    # until the silence time-out), early (0.3 s), or 4 ms after the first wave of the
+    # crash-free run starts, before its probe can reach robot 1 (latency >= 5 ms), so
+    # that wave waits for its echo. Without crash detection nobody ever commits; with it
     # the wave that lost robot 1 fails and the retry, without robot 1, commits every live
     # robot to one decision.
     from swarm_des.config import Crash, FaultConfig
 
     pl = place_network(load_network("30-1"))
     params = ConsensusParams(decisions=3)
-    crash_at = 0.3
+    crash_at = 0.0 if when == "never-spoke" else 0.3
     if when == "mid-wave":
         _, _, free, _ = run_consensus_sim(pl, params, seed=1, until=30.0)
         crash_at = next(e.time for e in free.trace if e.kind == "wave_start") + 0.004
@@ -337,22 +338,29 @@ def test_the_next_leader_takes_over_when_the_first_root_crashes(crash_at, seed):
     assert summary["first_agreement_time"] <= summary["commit_time"]
 
 
-def test_a_wave_short_of_a_majority_commits_nobody():
+def test_a_robot_cut_off_alone_decides_as_a_part_of_one_once_quiet():
     # robot 14's only neighbours (0, 1) crash: it is cut off and leads its own group of
-    # one. It never commits (no majority can vote); the 27 others do, and the observer
-    # counts only the robots a committer can still reach.
+    # one. Its wave reaches no majority, so it commits only once its part has been quiet
+    # (no neighbour presumed crashed or taken back) for part_quiet; the 26 others commit
+    # by the majority rule. Two parts, one decision each; the observer checks each part.
     from swarm_des.config import Crash, FaultConfig
 
     pl = place_network(load_network("30-1"))
     crashes = tuple(Crash(robot=r, time=t) for r, t in ((0, 0.3), (1, 0.3), (2, 0.5)))
     cfg = pl.swarm_config(awake=True, faults=FaultConfig(crashes=crashes))
-    summary, sim, _, _ = run_consensus_sim(
-        pl, ConsensusParams(decisions=3), seed=1, config=cfg, until=15.0
-    )
-    assert not summary["early_commit"]
-    assert sim.protocols[14].committed == -1
+    params = ConsensusParams(decisions=3)
+    summary, sim, result, _ = run_consensus_sim(pl, params, seed=1, config=cfg, until=15.0)
+    assert not summary["early_commit"] and summary["stop_reason"] == "stop_when"
+    alone = sim.protocols[14]
+    assert alone.committed == alone.decision >= 0
+    part = next(e for e in result.trace if e.kind == "part")
+    assert part.robot == 14 and part.get("voters") == 1
+    assert part.time - part.get("quiet_since") >= params.part_quiet
     rest = [r for r in sim.protocols if r.me not in (0, 1, 2, 14)]
     assert len({r.committed for r in rest}) == 1 and rest[0].committed >= 0
+    by_robots = {tuple(p["robots"]): p for p in summary["parts"]}
+    assert set(by_robots) == {(14,), tuple(r.me for r in rest)}
+    assert by_robots[(14,)]["decision"] == alone.committed
 
 
 @pytest.mark.slow
@@ -402,9 +410,17 @@ def test_stall_watch_needs_a_record_within_the_window():
     assert not watch.check(1.95, 0.6, 0, 0, False)  # a record
     assert not watch.check(3.9, 0.55, 0, 0, False)
     assert watch.check(3.96, 0.6, 0, 0, False) and watch.stalled  # 0.6 is no new record
-    crash = ConsensusStall(2.0, ConsensusParams(silence=3.0, wave_fallback=3.0))
-    assert not crash.check(1.0, 0.5, 0, 1, False)  # a crash: 6 s for the robots' time-outs
-    assert not crash.check(8.9, 0.5, 0, 1, False) and crash.check(9.1, 0.5, 0, 1, False)
+    crash = ConsensusStall(2.0, ConsensusParams(silence=3.0, wave_fallback=3.0, part_quiet=3.0))
+    assert not crash.check(1.0, 0.5, 0, 1, False)  # a crash: 9 s for the robots' time-outs
+    assert not crash.check(11.9, 0.5, 0, 1, False) and crash.check(12.1, 0.5, 0, 1, False)
+    from swarm_des.config import Partition
+
+    cut = ConsensusStall(
+        2.0, ConsensusParams(part_quiet=1.0), (Partition(robots=(0,), start=1.0, end=9.0),)
+    )
+    assert not cut.check(0.0, 0.5, 0, 0, False)
+    assert not cut.check(1.0, 0.5, 0, 0, False)  # a partition: 3 + 1 + 3 s of time-outs
+    assert not cut.check(9.9, 0.5, 0, 0, False) and cut.check(10.1, 0.5, 0, 0, False)
     agreed = ConsensusStall(2.0, ConsensusParams(wave_fallback=3.0))
     assert not agreed.check(0.0, 1.0, 0, 0, True)
     assert not agreed.check(7.9, 1.0, 0, 0, True)  # failed waves may back off 2 x 3 s
@@ -412,20 +428,34 @@ def test_stall_watch_needs_a_record_within_the_window():
     assert not ConsensusStall(0, ConsensusParams()).check(1e6, 0.1, 0, 0, False)
 
 
-def test_a_part_cut_off_by_a_crash_ends_as_stalled_not_at_the_cap():
-    # robot 20 is a cut vertex of 30-1: crashed at t = 0, it cuts 4 robots off. Their waves
-    # can never reach a majority, so they never commit; the observer ends the run soon
-    # after the last progress instead of simulating on to the 600 s cap
+def test_a_cut_vertex_that_never_speaks_leaves_two_parts_that_each_decide():
+    # robot 20 is a cut vertex of 30-1: crashed at t = 0, before it ever spoke, it cuts 4
+    # robots (22, 23, 24, 26) off. The 25 decide by the majority rule; the 4 once their
+    # part has been quiet for part_quiet. (Before parts, the 4 never committed and the
+    # run ended as stalled.) With part_quiet beyond the run, the 4 wait for ever.
     from swarm_des.config import Crash, FaultConfig
 
     pl = place_network(load_network("30-1"))
     cfg = pl.swarm_config(awake=True, faults=FaultConfig(crashes=(Crash(robot=20, time=0.0),)))
     params = ConsensusParams(decisions=30)
-    summary, *_ = run_consensus_sim(pl, params, seed=1, config=cfg)
-    assert summary["stop_reason"] == "stalled" and summary["sim_time"] < 20.0
-    assert not summary["agreement"] and not summary["early_commit"]
-    capped, *_ = run_consensus_sim(pl, params, seed=1, config=cfg, stall=0, until=15.0)
-    assert capped["stop_reason"] == "until" and not capped["agreement"]
+    summary, sim, result, _ = run_consensus_sim(pl, params, seed=1, config=cfg)
+    assert summary["stop_reason"] == "stop_when" and not summary["early_commit"]
+    cut = [22, 23, 24, 26]
+    rest = sorted(set(range(30)) - {20, *cut})
+    assert sorted(p["robots"] for p in summary["parts"]) == sorted([cut, rest])
+    limit = params.silence + params.part_quiet + params.wave_fallback + 2.0
+    assert all(p["commit_time"] < limit and not p["adopted"] for p in summary["parts"])
+    assert {e.get("neighbour") for e in result.trace if e.kind == "presumed_crashed"} == {20}
+    never = ConsensusParams(decisions=30, part_quiet=1e9)
+    waiting, *_ = run_consensus_sim(pl, never, seed=1, config=cfg, until=15.0)
+    assert waiting["stop_reason"] == "until" and not waiting["early_commit"]
+    assert waiting["parts"][-1] == {
+        "robots": cut,
+        "adopted": [],
+        "decision": None,
+        "decided_at": None,
+        "commit_time": None,
+    }
 
 
 class _LoseFirstCopy:
@@ -502,3 +532,138 @@ def test_equal_size_tie_break_weights_the_lowest_decision_of_a_tie():
     got = rules.equal_size_tie_break([1.0, 1.0, 2.0, 2.0, 5.0], [1, 1, 2, 2, 5], [3, 2, 1, 4, 0])
     assert got == [1.0, 1.5, 3.0, 2.0, 5.0]
     assert rules.equal_size_tie_break([4.0, 4.0], [4, 4], [2, 2]) == [4.0, 4.0]  # one decision
+
+
+def _split_by_x(pl, count: int) -> tuple[int, ...]:
+    """The ``count`` robots furthest left (a connected side of 30-1 for 10 and 15)."""
+    xs = np.asarray(pl.positions)[:, 0]
+    return tuple(sorted(int(i) for i in np.argsort(xs, kind="stable")[:count]))
+
+
+@pytest.mark.parametrize("loss", [0.0, 0.2])
+def test_a_partition_longer_than_the_silence_leaves_one_decision_per_part(loss):
+    # 10 robots of 30-1 are cut off from 0.5 s on, for good: each side presumes the other
+    # crashed after the silence time-out, the 20 (a majority) decide by the majority
+    # rule, the 10 once their part has been quiet for part_quiet; never a hang, and the
+    # summary names each part, its decision and its commit time
+    from swarm_des.config import FaultConfig, Partition
+
+    pl = place_network(load_network("30-1"))
+    side = _split_by_x(pl, 10)
+    rest = sorted(set(range(30)) - set(side))
+    cut = Partition(robots=side, start=0.5, end=1e6)
+    cfg = pl.swarm_config(
+        awake=True, faults=FaultConfig(partitions=(cut,)), radio=RadioConfig(loss=loss)
+    )
+    params = ConsensusParams(decisions=3)
+    summary, sim, result, _ = run_consensus_sim(pl, params, seed=1, config=cfg)
+    assert summary["stop_reason"] == "stop_when" and not summary["early_commit"]
+    parts = {tuple(p["robots"]): p for p in summary["parts"]}
+    assert set(parts) == {side, tuple(rest)}
+    for robots, p in parts.items():
+        assert not p["adopted"] and {sim.protocols[i].committed for i in robots} == {p["decision"]}
+        assert p["decided_at"] <= p["commit_time"] < 0.5 + 3 * params.silence + 3.0
+    part_waves = [e for e in result.trace if e.kind == "part"]
+    assert [e.get("voters") for e in part_waves] == [10]  # only the minority needed quiet
+
+
+def test_a_partition_that_heals_before_any_part_decides_ends_in_one_decision():
+    # cut off at 0.5 s, presumed crashed after the silence time-out (about 3.5 s), healed at
+    # 4.5 s: before part_quiet ran out, so no part decided alone; the robots take each
+    # other back and the whole swarm decides once
+    from swarm_des.config import FaultConfig, Partition
+
+    pl = place_network(load_network("30-1"))
+    cut = Partition(robots=_split_by_x(pl, 10), start=0.5, end=4.5)
+    cfg = pl.swarm_config(awake=True, faults=FaultConfig(partitions=(cut,)))
+    summary, _, result, _ = run_consensus_sim(pl, ConsensusParams(decisions=3), seed=1, config=cfg)
+    _check(summary, 30)
+    assert summary["commit_time"] > 4.5
+    assert [p["robots"] for p in summary["parts"]] == [list(range(30))]
+    kinds = {e.kind for e in result.trace}
+    assert {"presumed_crashed", "readmitted"} <= kinds and "part" not in kinds
+
+
+def test_a_commit_of_a_wave_the_robot_was_not_in_is_adopted_and_recorded():
+    # robot 0 voted yes in wave (1, 0) only: a commit of it is its own; a commit of wave
+    # (0, 5), decided by a part it was cut from, is adopted and says so
+    from protocols.consensus.messages import Commit
+
+    nbs = (Neighbour(1, 0.5, 0.0, 0.5),)
+    own, other = FakeContext(id=0, neighbours=nbs), FakeContext(id=0, neighbours=nbs)
+    robots = []
+    for ctx, k in ((own, (1, 0)), (other, (0, 5))):
+        robot = ConsensusRobot(ConsensusParams(decisions=2), initial=[0.4, 0.6])
+        robot.on_start(ctx)
+        robot.on_message(ctx, 1, Data(0, Probe((1, 0), 1)))  # votes yes, freezes
+        robot.on_message(ctx, 1, Commit(k, 1))
+        robots.append(robot)
+    assert [r.adopted for r in robots] == [False, True]
+    assert [r.committed for r in robots] == [1, 1]
+    commits = [dict(data) for ctx in (own, other) for kind, data in ctx.records if kind == "commit"]
+    assert [c.get("adopted", False) for c in commits] == [False, True]
+
+
+@st.composite
+def _cuts(draw, pl):
+    """A fault that splits ``pl`` for good: a partition of a ball of robots around one
+    (from a time in [0, 2] s on), or a crash of any robot, cut vertices included."""
+    import networkx as nx
+
+    from swarm_des.config import Crash, FaultConfig, Partition
+
+    n = len(pl.positions)
+    start = draw(st.floats(0.0, 2.0), label="start")
+    if draw(st.booleans(), label="crash"):
+        robot = draw(st.integers(0, n - 1), label="crashed")
+        return FaultConfig(crashes=(Crash(robot=robot, time=start),))
+    centre = draw(st.integers(0, n - 1), label="centre")
+    size = draw(st.integers(1, n - 1), label="cut off")
+    side = tuple(sorted(list(nx.bfs_tree(pl.graph, centre))[:size]))
+    return FaultConfig(partitions=(Partition(robots=side, start=start, end=1e6),))
+
+
+def _final_parts(pl, faults) -> list[set[int]]:
+    """The live robots' connected parts once every fault has struck (test side)."""
+    import networkx as nx
+
+    crashed = {c.robot for c in faults.crashes}
+    g = nx.Graph(pl.graph.subgraph(i for i in pl.graph if i not in crashed))
+    for p in faults.partitions:
+        g.remove_edges_from([(a, b) for a, b in list(g.edges) if p.cuts(a, b, p.start)])
+    return [set(c) for c in nx.connected_components(g)]
+
+
+@pytest.mark.slow
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    data=st.data(),
+    seed=st.integers(0, 2**16),
+    d=st.integers(2, 8),
+    loss=st.sampled_from((0.0, 0.2)),
+)
+def test_property_every_connected_part_commits_one_decision(data, seed, d, loss):
+    # a partition for good or a crash of any robot (a cut vertex too, even before it ever
+    # spoke): every live robot commits, never a hang; one decision per connected part,
+    # made by one wave of that part, with no robot of the part holding another argmax at
+    # any commit (the observer) and nobody adopting another part's decision
+    pl = data.draw(placements(("trigrid", "geometric"), min_size=4, max_size=40), label="network")
+    faults = data.draw(_cuts(pl), label="faults")
+    cfg = pl.swarm_config(awake=True, faults=faults, radio=RadioConfig(loss=loss))
+    summary, sim, result, _ = run_consensus_sim(
+        pl, ConsensusParams(decisions=d), seed=seed, config=cfg, until=CAP
+    )
+    assert summary["stop_reason"] == "stop_when", summary["parts"]
+    assert not summary["early_commit"], summary["parts"]
+    assert all(not p["adopted"] and p["decision"] is not None for p in summary["parts"])
+    waves = [set(p["robots"]) for p in summary["parts"]]
+    struck = min(
+        f.start if hasattr(f, "start") else f.time for f in (*faults.crashes, *faults.partitions)
+    )
+    first_wave = min(e.time for e in result.trace if e.kind == "wave_start")
+    for part in _final_parts(pl, faults):
+        assert len({sim.protocols[i].committed for i in part}) == 1
+        if struck < first_wave:  # split before any wave: each part decided on its own
+            assert part in waves, (sorted(part), summary["parts"])
+        else:  # (a wave under way may still have counted both sides)
+            assert any(part <= w for w in waves), (sorted(part), summary["parts"])
