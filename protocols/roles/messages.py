@@ -52,7 +52,7 @@ class ClaimBatch:
 @dataclass(frozen=True, slots=True)
 class SeqDigest:
     """The sequence number the sender holds for every source (-1 = none), as the immutable
-    bytes of an int64 array, the sender's neighbours (whom its relays reach), and the
+    bytes of an int32 array, the sender's neighbours (whom its relays reach), and the
     robots it knows to be presumed crashed (ascending; repeated here so that a lost
     :class:`Down` is repaired)."""
 
@@ -62,7 +62,7 @@ class SeqDigest:
 
     def seqs(self) -> np.ndarray:
         """The sequence numbers as an array."""
-        return np.frombuffer(self.data, dtype=np.int64)
+        return np.frombuffer(self.data, dtype=np.int32)
 
 
 @dataclass(frozen=True, slots=True)

@@ -57,6 +57,7 @@ from __future__ import annotations
 import math
 import zlib
 from array import array
+from collections import deque
 from dataclasses import dataclass
 from operator import itemgetter
 from typing import Any
@@ -143,6 +144,11 @@ class RolesParams:
 #: The view's entry of a source not heard of yet (only its sequence number and role count).
 _UNKNOWN: Entry = (-1, -1, -1, 0.0)
 
+#: Sequence numbers in views and digests (a robot's claims: 1 + its yields).
+_SEQ = np.int32
+#: "Not heard of" in 1-byte hop tables; real hop counts stay below it (see _widen_hops).
+_NARROW_UNKNOWN = 255
+
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
@@ -194,7 +200,8 @@ class RolesRobot(Protocol):
 
     def __init__(self, params: RolesParams, preferences: Any = None) -> None:
         self.params = params
-        self.pref = None if preferences is None else np.asarray(preferences, dtype=float)
+        self._pref = None if preferences is None else np.asarray(preferences, dtype=float)
+        self._pref_stream: tuple[type, dict[str, Any], int] | None = None
         self.neighbours: tuple[int, ...] = ()
         self.me = -1
         self.yields = 0
@@ -210,8 +217,6 @@ class RolesRobot(Protocol):
         self._period = 0.0  # the control period, and the digests' (set at start)
         self._gossip_every = 0.0
         self._view: list[Entry] = []
-        self._role_array: np.ndarray | None = None  # ``role``, until the view changes
-        self._seq_bytes: bytes | None = None  # ``seq`` as in our digests, until it changes
         self._their_nbs: dict[int, tuple[int, ...]] = {}  # from digests
         # per sender: (our neighbours that do not hear it, those that do), for its relay
         # batches and for its anti-entropy answers
@@ -229,27 +234,42 @@ class RolesRobot(Protocol):
         rc = ctx.config.comm_range
         self.neighbours = tuple(nb.id for nb in ctx.sense() if nb.dist <= rc)
         self.wave.neighbours = self.neighbours
-        if self.pref is None:
-            self.pref = ctx.rng.random(n)
+        if self._pref is None:
+            # our preferences are our own stream's first n draws: we remember where the
+            # stream stood and draw them again when a yield needs them, rather than keep
+            # n floats (8 B per view entry, 0.8 GB for 10,000 robots)
+            bits = ctx.rng.bit_generator
+            self._pref_stream = (type(bits), bits.state, n)
+            pref = ctx.rng.random(n)  # the same draws, and the stream moves on as before
+        else:
+            pref = self._pref
         self._view = [_UNKNOWN] * n
-        self.seq = np.full(n, -1, dtype=np.int64)
-        # The per-source tables are arrays, not lists: a run holds N * N of each entry
-        # (lists cost 8 B a slot, and a float object each for the times), and arrays are
-        # not scanned by the cyclic garbage collector. Counts and hops fit 16 bits below
-        # 65,535 robots.
+        # A run holds N * N entries of every per-source table, so each costs as few bytes
+        # as it can (issue 14: 10,000 robots hold 10^8): the view is one pointer a source
+        # (to the claimant's shared Entry), sequence numbers 4 B, counts 2 B, hop counts
+        # 1 B while they are short. Arrays rather than lists: no object per slot, and the
+        # cyclic garbage collector does not scan them.
+        self.seq = np.full(n, -1, dtype=_SEQ)
         small = "H" if n + 1 <= 0xFFFF else "l"
         self._count = array(small, [0]) * n  # claimants of every role in the view
         self._ones = 0  # roles with exactly one claimant (n: the view is a permutation)
-        unknown = array(small, [n + 1]) * n
-        self._dist = array(small, unknown)  # our hops from every source, learned from copies
+        # hops: 1 B with "unknown" = min(n + 1, 255); a hop count of 254 or more (a network
+        # that deep, N > 254) widens every table of this robot to ``small`` (_widen_hops)
+        self._unknown = min(n + 1, _NARROW_UNKNOWN)
+        self._narrow = n + 1 > _NARROW_UNKNOWN  # whether a deep network must widen them
+        self._hop_type = small
+        unknown = array("B", [self._unknown]) * n
+        self._dist = array("B", unknown)  # our hops from every source, learned from copies
         self._dist[me] = 0
-        self._nb_dist = {k: array(small, unknown) for k in self.neighbours}
+        self._nb_dist = {k: array("B", unknown) for k in self.neighbours}
         self._pending = {k: set() for k in self.neighbours}  # relay queue per neighbour
-        self._held_since = (
-            array("d", [0.0]) * n
-        )  # when the view's entry of every source was accepted
-        r0 = int(np.argmax(self.pref))
-        self._set_entry((me, 0, r0, float(self.pref[r0])), ctx.now)
+        # the sources accepted in the last ``settle`` seconds, as (time, sources) in time
+        # order (the merge's own lists; older ones are dropped at each digest): an answer
+        # offers the newer entries not found here. A time per source would cost 8 B per
+        # view entry; this holds only the young ones.
+        self._recent: deque[tuple[float, list[int]]] = deque()
+        r0 = int(np.argmax(pref))
+        self._set_entry((me, 0, r0, float(pref[r0])), ctx.now)
         ctx.set_state(f"r{r0}")
         self._announce(ctx)
         # The periodic work runs on timers, at the pace each part needs: a digest every
@@ -268,14 +288,36 @@ class RolesRobot(Protocol):
             self._arm_pulse(ctx)
 
     @property
+    def pref(self) -> np.ndarray | None:
+        """``pref[r]`` for every role (None before the start when drawn from the stream)."""
+        if self._pref is not None or self._pref_stream is None:
+            return self._pref
+        kind, state, n = self._pref_stream
+        stream = np.random.Generator(kind())
+        stream.bit_generator.state = state
+        return stream.random(n)
+
+    @property
     def role(self) -> np.ndarray:
-        """The role of every robot in the view (-1 unknown), as an array."""
-        if self._role_array is None:
-            role = np.array([e[2] for e in self._view], dtype=np.int64)
-            if self._down:
-                role[list(self._down)] = -1  # released: a robot down holds no role
-            self._role_array = role
-        return self._role_array
+        """The role of every robot in the view (-1 unknown or released), as a new array
+        (for observers: the protocol itself reads the view)."""
+        role = np.array([e[2] for e in self._view], dtype=np.int64)
+        if self._down:
+            role[list(self._down)] = -1  # released: a robot down holds no role
+        return role
+
+    def _widen_hops(self) -> None:
+        """Widen the 1-byte hop tables before a hop count of 254 or more is stored: the
+        values stay the same, "unknown" becomes ``N + 1`` (the network is that deep)."""
+        old, new = self._unknown, len(self._count) + 1
+        kind = self._hop_type
+
+        def widen(table: array) -> array:
+            return array(kind, [new if h == old else h for h in table])
+
+        self._dist = widen(self._dist)
+        self._nb_dist = {k: widen(t) for k, t in self._nb_dist.items()}
+        self._unknown, self._narrow = new, False
 
     @property
     def down(self) -> frozenset[int]:
@@ -290,8 +332,7 @@ class RolesRobot(Protocol):
             self._uncount(self._view[s][2])
         self._view[s] = entry
         self.seq[s] = q
-        self._held_since[s] = now
-        self._role_array = self._seq_bytes = None
+        self._recent.append((now, [s]))
         if counted:
             c = self._count[r]
             self._count[r] = c + 1
@@ -393,6 +434,8 @@ class RolesRobot(Protocol):
         self, ctx: Context, sender: int, s: int, r: int, v: float, q: int, hops: int
     ) -> bool:
         """Merge one claim and relay it at once if it is new; True if it was."""
+        if self._narrow and hops >= _NARROW_UNKNOWN - 1:
+            self._widen_hops()
         nd = self._nb_dist.get(sender)
         if nd is not None and hops < nd[s]:
             nd[s] = hops
@@ -423,9 +466,11 @@ class RolesRobot(Protocol):
 
         :meth:`_set_entry` is inlined: this loop runs for every entry of every copy.
         """
+        if self._narrow and max(msg.hops) >= _NARROW_UNKNOWN - 1:
+            self._widen_hops()  # before h + 1 would reach the 1-byte "unknown"
         nd = self._nb_dist.get(sender)
         me, dist, view, seq_a = self.me, self._dist, self._view, self.seq
-        count, ones, held = self._count, self._ones, self._held_since
+        count, ones = self._count, self._ones
         down = self._down
         accepted: list[int] = []
         known: list[int] = []  # entries we hold already, in the same version
@@ -449,7 +494,6 @@ class RolesRobot(Protocol):
             elif q > own and s != me:
                 view[s] = entry
                 seq_a[s] = q
-                held[s] = now
                 accepted.append(s)
                 if down and s in down:
                     continue  # released: kept for anti-entropy, not counted
@@ -472,7 +516,7 @@ class RolesRobot(Protocol):
                     queue.difference_update(known)
         if accepted:
             self._changed_at = now
-            self._role_array = self._seq_bytes = None
+            self._recent.append((now, accepted))  # never changed after: kept as it is
             self._queue(ctx, targets, accepted)
         return accepted
 
@@ -538,10 +582,11 @@ class RolesRobot(Protocol):
         _, q, own, _ = self._view[me]
         taken = np.array(self._count) > 0
         taken[own] = True  # our own role is not free to move to
-        new = rules.best_free_role(self.pref, taken)
+        pref = self.pref
+        new = rules.best_free_role(pref, taken)
         if new < 0:
             return  # cannot happen with N roles for N robots; keep the claim
-        self._set_entry((me, q + 1, new, float(self.pref[new])), ctx.now)
+        self._set_entry((me, q + 1, new, float(pref[new])), ctx.now)
         self.yields += 1
         self._changed_at = ctx.now
         ctx.set_state(f"r{new}")
@@ -585,9 +630,9 @@ class RolesRobot(Protocol):
         ctx.broadcast(SeqDigest(self._digest_bytes(), self.neighbours, down))
 
     def _digest_bytes(self) -> bytes:
-        if self._seq_bytes is None:
-            self._seq_bytes = self.seq.tobytes()
-        return self._seq_bytes
+        # made afresh (a few microseconds for 10,000 robots) rather than kept: a copy per
+        # robot would cost 4 B per view entry
+        return self.seq.tobytes()
 
     def _drop(self, ctx: Context, j: int) -> None:
         """Presume neighbour j crashed: stop relaying to it and waiting for it."""
@@ -616,12 +661,17 @@ class RolesRobot(Protocol):
         if self._their_nbs.get(sender) != msg.neighbours:
             self._their_nbs[sender] = msg.neighbours
             self._clear_splits()
+        settled = ctx.now - self.params.settle
+        recent = self._recent
+        while recent and recent[0][0] <= settled:
+            recent.popleft()  # accepted ``settle`` ago or more: never holds an answer back
         if msg.data == self._digest_bytes():
             return  # the same view (the common case once the assignment has settled)
         newer = np.flatnonzero(self.seq > msg.seqs()).tolist()
-        if newer:
-            held, settled = self._held_since, ctx.now - self.params.settle
-            newer = [s for s in newer if held[s] <= settled]
+        if newer and recent:
+            # an entry accepted again lately is young even if it was first held long ago
+            young = set().union(*[srcs for _, srcs in recent])
+            newer = [s for s in newer if s not in young]
         if newer:
             ctx.send(sender, self._batch(newer, answer=True))
 
@@ -635,7 +685,6 @@ class RolesRobot(Protocol):
         for j in new:
             self._uncount(self._view[j][2])  # before it joins _down: it was counted
             self._down.add(j)
-        self._role_array = None
         self._changed_at = ctx.now  # the view changed: the root waits for quiet again
         if self.me in new:
             # presumed crashed by a neighbour that heard nothing from us for ``silence``
@@ -665,16 +714,28 @@ class RolesRobot(Protocol):
         return self._ones == len(self._count) - len(self._down)
 
     def digest(self) -> int:
-        """CRC of the view's roles and sequence numbers."""
-        return zlib.crc32(self.role.tobytes() + self.seq.tobytes())
+        """CRC of the view: its sequence numbers and the robots released.
+
+        A sequence number names one claim of its source (each claim is made once), so
+        two views with the same numbers and the same released robots hold the same roles.
+        """
+        down = np.array(sorted(self._down), dtype=_SEQ).tobytes() if self._down else b""
+        return zlib.crc32(self.seq.tobytes() + down)
 
     def _maybe_start_wave(self, ctx: Context) -> None:
         p = self.params
         if self.me != self.root or p.reference or self.wave.active or ctx.now < self._next_wave:
             return
-        quiet = max(p.quiet, p.quiet_hop * max(self._dist))
+        quiet = max(p.quiet, p.quiet_hop * self._eccentricity())
         if self.complete and ctx.now - self._changed_at >= quiet:
             self.wave.start(ctx, self._next_wave_number(), self.digest())
+
+    def _eccentricity(self) -> int:
+        """Our largest hop count to a source heard of (a released robot that never spoke
+        has none: it must not stretch the wait to ``N`` hops)."""
+        hops = np.frombuffer(self._dist, dtype=np.dtype(self._dist.typecode))
+        known = hops[hops != self._unknown]
+        return int(known.max()) if known.size else 0
 
     def _next_wave_number(self) -> int | float:
         """The number of our next wave: above every wave we took part in.
@@ -700,7 +761,7 @@ class RolesRobot(Protocol):
             self._next_wave = ctx.now + self.params.wave_backoff
 
     def _finish(self, ctx: Context) -> None:
-        own = int(self.role[self.me])  # -1 if we were presumed crashed (excluded)
+        own = -1 if self.me in self._down else self._view[self.me][2]  # -1: excluded
         self.final = True
         self.final_time = ctx.now
         if self._down:  # the live robots hold N - d roles: say which robots are out
