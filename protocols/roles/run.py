@@ -17,11 +17,14 @@ from swarm_des.simulation import Simulation
 
 __all__ = ["BYTES_PER_VIEW_ENTRY", "check_assignment", "released_robots", "run_roles_sim"]
 
-#: Every robot holds a view of every robot's claim, so a run holds N * N view entries:
-#: resident memory grew by about 82 B per entry at N = 1,000 (to t = 1 s) and 70 B at
-#: N = 2,000 (to t = 1.5 s), generated networks, robots' kernel state included; rounded up
-#: here. A refusal means "clearly too big".
-BYTES_PER_VIEW_ENTRY = 100
+#: Every robot holds a view of every robot's claim, so a run holds N * N view entries. The
+#: robots' own tables hold 27 B per entry (N = 700: a pointer to the claim, 4 B sequence
+#: number, 2 B role count, 1 B hop counts per neighbour and own); the peak resident memory
+#: of a whole run grew by 44 B per entry from N = 1,000 (113 MB) to N = 2,000 (239 MB),
+#: generated networks, the messages in flight during the first flood included (it was
+#: 70-80 B before the views were compacted). Rounded up here: a refusal means "clearly
+#: too big".
+BYTES_PER_VIEW_ENTRY = 60
 
 
 def check_assignment(
