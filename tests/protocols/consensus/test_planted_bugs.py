@@ -33,11 +33,12 @@ class LocalCommit(ConsensusRobot):
 
 
 class CommitOnce(ConsensusRobot):
-    """Planted bug: tells its commit once, never again (trusts the radio)."""
+    """Planted bug: tells its commit once, never again (trusts the radio). It stays alive,
+    sending its state as heartbeats, so a neighbour that missed the commit never presumes it
+    crashed (which would let that neighbour's part decide on its own and hide the bug)."""
 
     def _spread_commit(self, ctx: Any) -> None:
-        if self.links.idle:
-            ctx.pause_ticks()
+        self._broadcast(ctx)
 
 
 def commit_once_robot(robot_id: int) -> CommitOnce:
