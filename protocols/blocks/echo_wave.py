@@ -209,6 +209,14 @@ class EchoWave:
             return True
         return False
 
+    def fail(self, ctx: Context) -> None:
+        """This robot can no longer hold its vote (it committed to something else): if its
+        echo has not gone yet, the wave fails (a no goes up at once)."""
+        if self.active:
+            self.voted = True
+            self.ok = False
+            self._maybe_finish(ctx)
+
     def drop(self, ctx: Context, j: int) -> None:
         """Neighbour j is presumed crashed: stop waiting for it. If it owed us an echo, its
         subtree's votes are lost, so this wave fails (the root retries without it)."""

@@ -453,6 +453,10 @@ class ConsensusRobot(Protocol):
         self._set_neighbours(tuple(sorted((*self.neighbours, j))))
         if self.wave.active:
             self.wave.ok = False  # it may have missed this wave: vote it down, retry later
+        if self.committed >= 0:
+            # a cut healed and it may not know our decision: announce it again (until it
+            # is heard back), or its part may go on to decide on its own
+            ctx.resume_ticks()
         self._neighbours_changed(ctx)
         ctx.record("readmitted", neighbour=j)
 
@@ -697,6 +701,10 @@ class ConsensusRobot(Protocol):
             wave.cast(ctx, False)
 
     def _decide(self, ctx: Context, k: tuple[int, int], decision: Any, ok: bool) -> None:
+        if self.committed >= 0:
+            # we adopted another part's decision while our wave ran: it cannot commit
+            ctx.record("wave", k=k, decision=int(decision), ok=False, voters=self.wave.count)
+            return
         # a wave that reached no majority of the N robots may have run inside a partition
         # (or on stale size estimates): the robots cut off could hold another decision
         wave = self.wave
@@ -731,6 +739,7 @@ class ConsensusRobot(Protocol):
             # before our part did): adopt its decision, and say so
             self.adopted = True
             ctx.record("commit", k=k, decision=decision, own=self.decision, adopted=True)
+            self.wave.fail(ctx)  # a wave of our part we still hold a vote in must fail
         else:
             ctx.record("commit", k=k, decision=decision, own=self.decision)
         ctx.set_state(f"committed{decision}")

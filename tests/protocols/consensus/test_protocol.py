@@ -667,3 +667,26 @@ def test_property_every_connected_part_commits_one_decision(data, seed, d, loss)
             assert part in waves, (sorted(part), summary["parts"])
         else:  # (a wave under way may still have counted both sides)
             assert any(part <= w for w in waves), (sorted(part), summary["parts"])
+
+
+def test_a_part_that_cannot_decide_adopts_the_other_parts_decision_when_the_cut_heals():
+    # the 10 robots cut off from 0.1 s to 10 s hold two stubborn robots of different
+    # options, so they never agree on their own; the 20 decide as a majority. When the
+    # cut heals, the committed robots hear the others again, announce their commit anew
+    # (their ticks had gone quiet) and the 10 adopt it: one decision, recorded as adopted
+    from swarm_des.config import FaultConfig, Partition
+
+    pl = place_network(load_network("30-1"))
+    side = _split_by_x(pl, 10)
+    cut = Partition(robots=side, start=0.1, end=10.0)
+    cfg = pl.swarm_config(awake=True, faults=FaultConfig(partitions=(cut,)))
+    stubborn = {side[0]: (0, 1), side[-1]: (1, 1)}
+    summary, sim, result, _ = run_consensus_sim(
+        pl, ConsensusParams(decisions=3), seed=1, config=cfg, stubborn=stubborn
+    )
+    assert summary["stop_reason"] == "stop_when" and not summary["early_commit"]
+    (part,) = summary["parts"]
+    assert part["adopted"] == list(side) and part["robots"] == sorted(set(range(30)) - set(side))
+    assert part["decided_at"] < 10.0 < part["commit_time"]
+    assert all(r.committed == part["decision"] for r in sim.protocols)
+    assert "part" not in {e.kind for e in result.trace}
