@@ -159,12 +159,24 @@ class Radio:
     # -- sending -----------------------------------------------------------------------
     def broadcast(self, sender: int, msg: Any) -> int:
         """Send ``msg`` to every robot within range of ``sender``; return the copy count."""
-        now = self.env.now
+        now = self.env._now
         found = self.world.within(sender, now, self.range)
-        kind = self._count_send(msg, len(found), sender)
-        send = _Send(self._new_id(), kind, sender, msg, now)
+        n = len(found)
+        kind = self._kinds.get(type(msg))
+        if kind is None or not n:
+            kind = self._count_send(msg, n, sender)
+            if not n:  # nobody in range (a sparse swarm's usual beacon): nothing to schedule
+                self._next_id += 1
+                return 0
+        else:  # :meth:`_count_send` and :meth:`_new_id`, inlined for the common case
+            c = self.counters
+            c.sent += 1
+            kind["sent"] += 1
+            c.copies += n
+            kind["copies"] += n
+        send = _Send(self._next_id, kind, sender, msg, now)
+        self._next_id += 1
         if self._faultless:  # the common case, kept free of per-copy fault checks
-            n = len(found)
             self.counters.in_flight += n
             i = self._lat_i
             lats = self._lat_buf
@@ -183,7 +195,7 @@ class Radio:
             copy = self._copy
             for f in found:
                 copy(send, f[0])
-        return len(found)
+        return n
 
     def unicast(self, sender: int, receiver: int, msg: Any) -> bool:
         """Send ``msg`` to ``receiver``; return whether it was in range at send time."""

@@ -15,13 +15,13 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Callable
+from heapq import heappush
 from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
-from simpy.events import Timeout
+from simpy.events import NORMAL, Timeout
 
 from swarm_des.errors import ProtocolError
-from swarm_des.events import ScheduledEvent
 from swarm_des.guards import trace_value
 from swarm_des.world import Neighbour, Wall
 
@@ -38,11 +38,19 @@ def _noop(*_args: Any) -> None:
     return None
 
 
-class Timer(ScheduledEvent):
+class Timer:
     """Handle of a pending timer; :meth:`cancel` stops it from firing.
 
-    The handle is itself the scheduled event, so a timer costs one event and no closure.
+    The handle is itself the scheduled entry on simpy's heap, so a timer costs one event
+    and no closure.  Like the radio's deliveries it is not a simpy ``Event``:
+    ``Environment.step`` reads only ``callbacks`` (then sets it to None) and ``_ok`` of
+    what it pops, and nothing ever waits on a timer, so a slotted object pushed with
+    the key ``env.schedule`` would build (``(now + delay, NORMAL, next id)``, hence the
+    same order) is enough and costs a fraction of an Event (simpy >= 4.1).
     """
+
+    __slots__ = ("callbacks", "name", "data", "due", "cancelled")
+    _ok = True  # (read by Environment.step: a timer never fails)
 
     def __init__(
         self,
@@ -54,9 +62,10 @@ class Timer(ScheduledEvent):
     ) -> None:
         self.name = name
         self.data = data
-        self.due = env.now + delay
+        self.due = due = env._now + delay
         self.cancelled = False
-        super().__init__(env, delay, callback)
+        self.callbacks = [callback]
+        heappush(env._queue, (due, NORMAL, next(env._eid), self))
 
     def cancel(self) -> None:
         """Stop the timer from firing (idempotent)."""
@@ -360,9 +369,15 @@ class RobotContext:
     def _fire(self, timer: Timer) -> None:
         if timer.cancelled or self.crashed:
             return
-        if self._timers.get(timer.name) is timer:
-            del self._timers[timer.name]
-        self._call("on_timer", self._on_timer, timer.name, timer.data)
+        name = timer.name
+        if self._timers.get(name) is timer:
+            del self._timers[name]
+        try:  # :meth:`_call`, inlined: timers are a third of a run's events
+            self._on_timer(self, name, timer.data)
+        except ProtocolError:
+            raise
+        except Exception as exc:
+            raise ProtocolError.from_handler(self.id, self._env.now, "on_timer", exc) from exc
 
     def _crash(self) -> None:
         """Crash-stop now: cancel timers, stop moving, ignore everything from here on."""

@@ -19,6 +19,7 @@ import time as wallclock
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from contextvars import ContextVar
+from heapq import heappop
 from typing import Any
 
 import numpy as np
@@ -316,21 +317,26 @@ class Simulation:
         thresholds = gc.get_threshold()
         gc.set_threshold(max(thresholds[0], 10_000), *thresholds[1:])
         gc.freeze()
+        counted = [0]  # events processed, kept where the loop can leave it when it raises
         try:
-            while len(queue) > self._housekeeping:
-                step()
-                events += 1
-                if progress is not None and not events & 1023:
-                    wall = wallclock.perf_counter()
-                    if wall >= next_report:
-                        progress(env.now, wall - start)
-                        next_report = wall + 1.0
+            if progress is None:
+                self._loop(counted)
+            else:
+                while len(queue) > self._housekeeping:
+                    step()
+                    events += 1
+                    if not events & 1023:
+                        wall = wallclock.perf_counter()
+                        if wall >= next_report:
+                            progress(env.now, wall - start)
+                            next_report = wall + 1.0
         except EmptySchedule:
             pass
         except _Stop as stop:
             events += 1
             reason = stop.reason
         finally:
+            events += counted[0]
             gc.unfreeze()
             gc.set_threshold(*thresholds)
         after = getattr(self.radio.schedule, "after_run", None)
@@ -354,6 +360,30 @@ class Simulation:
         for obs in self.observers:
             obs.on_end(self, result)
         return result
+
+    def _loop(self, counted: list[int]) -> None:
+        """``env.step()`` until only housekeeping is left, inlined: the same pops in the
+        same order, without a method call and its look-ups per event (about a tenth of
+        a cheap event's cost).  ``counted[0]`` holds the events fully processed, also
+        when a callback raises (a stop does: the caller counts that one)."""
+        env = self.env
+        queue = env._queue
+        pop = heappop
+        n = 0
+        try:
+            while len(queue) > self._housekeeping:
+                env._now, _, _, event = pop(queue)
+                callbacks, event.callbacks = event.callbacks, None
+                for callback in callbacks:
+                    callback(event)
+                if not event._ok and not hasattr(event, "_defused"):
+                    # simpy's crash of the environment on a failed, undefused event
+                    exc = type(event._value)(*event._value.args)
+                    exc.__cause__ = event._value
+                    raise exc
+                n += 1
+        finally:
+            counted[0] = n
 
     def _stop_at(self, until: float, token: int) -> None:
         def stop(_e: Any) -> None:

@@ -63,6 +63,28 @@ def _fold_scalar(u: float, size: float) -> float:
     return 2.0 * size - m if m > size else m
 
 
+def _scan_static(
+    out: list[tuple[int, float, float, float]],
+    members: list[int],
+    x0: array,
+    y0: array,
+    x: float,
+    y: float,
+    radius: float,
+    i: int,
+) -> None:
+    """Append the robots at rest of one cell within ``radius`` of ``(x, y)`` (not ``i``)."""
+    r2 = radius * radius
+    for j in members:
+        dx = x0[j] - x
+        if dx > radius or dx < -radius:
+            continue
+        dy = y0[j] - y
+        d2 = dx * dx + dy * dy
+        if d2 <= r2 and j != i:
+            out.append((j, dx, dy, math.sqrt(d2)))
+
+
 class World:
     """Kinematics and spatial queries of ``n`` point robots in a rectangular arena.
 
@@ -124,7 +146,7 @@ class World:
         # good while none of its nine cells has a newer stamp.
         self._sgrid: dict[int, list[int]] = {}
         self._scell = [0] * self.n
-        self._mcell = [0] * self.n  # a mover's cell in ``_grid``
+        self._mcell = np.zeros(self.n, dtype=np.int64)  # a mover's cell in ``_grid``
         self._sstamp: dict[int, int] = {}
         self._stamp = 0
         self._scache: list[tuple[float, float, float, int, list] | None] = [None] * self.n
@@ -232,7 +254,7 @@ class World:
 
     def _mover_remove(self, i: int) -> None:
         """Drop a robot that stopped from the movers' grid."""
-        key = self._mcell[i]
+        key = int(self._mcell[i])
         cell = self._grid.get(key)
         if cell is not None and i in cell:
             cell.remove(i)
@@ -255,13 +277,12 @@ class World:
             sorted_keys = keys[order]
             bounds = (np.flatnonzero(np.diff(sorted_keys)) + 1).tolist()
             ids = movers[order].tolist()
-            key_list = sorted_keys.tolist()
-            mcell = self._mcell
-            for s, e in zip([0, *bounds], [*bounds, len(ids)], strict=True):
-                key = key_list[s]
-                grid[key] = members = ids[s:e]
-                for j in members:
-                    mcell[j] = key
+            starts, ends = [0, *bounds], [*bounds, len(ids)]
+            # one list of ids per occupied cell, built without a Python-level loop (a
+            # sparse swarm rebuilds often and has about one mover per cell)
+            cells = map(ids.__getitem__, map(slice, starts, ends))
+            grid = dict(zip(sorted_keys[starts].tolist(), cells, strict=True))
+            self._mcell[movers] = keys
             vx, vy = np.frombuffer(self._vx)[movers], np.frombuffer(self._vy)[movers]
             speed = float(np.hypot(vx, vy).max())
         self._grid = grid
@@ -300,23 +321,41 @@ class World:
     def _search(self, i: int, t: float, radius: float) -> list[tuple[int, float, float, float]]:
         if radius > self._range:
             raise ValueError(f"query radius {radius} exceeds the indexed range {self._range}")
-        self._refresh(t)
-        x, y = self.position(i, t)
+        if not self._grid_speed * (t - self._grid_time) <= self._slack:  # (NaN: never built)
+            self._refresh(t)
         w, h, cell = self.width, self.height, self._cell
         x0, y0, t0, vx, vy = self._x0, self._y0, self._t0, self._vx, self._vy
+        vxi, vyi = vx[i], vy[i]
+        if vxi == 0.0 and vyi == 0.0:  # :meth:`position`, inlined
+            x, y = x0[i], y0[i]
+        else:
+            dt = t - t0[i]
+            x = _fold_scalar(x0[i] + vxi * dt, w)
+            y = _fold_scalar(y0[i] + vyi * dt, h)
         c, r = int(x // cell), int(y // cell)
-        r2 = radius * radius
         ncols = self._ncols
-        keys = [row * ncols + col for row in (r - 1, r, r + 1) for col in (c - 1, c, c + 1)]
-        out = self._search_static(i, x, y, radius, keys)
         grid = self._grid
-        if not grid:
-            return out
-        out = list(out)
-        n_static = len(out)
+        if not self._moving_b[i]:
+            keys = [row * ncols + col for row in (r - 1, r, r + 1) for col in (c - 1, c, c + 1)]
+            out = self._search_static(i, x, y, radius, keys)
+            if not grid:
+                return out
+            out = list(out)
+            sgrid = None
+        else:
+            # A mover's static answer is not cached: both grids are read in one pass over
+            # the nine cells (a sparse swarm's queries mostly find nothing in either).
+            out = []
+            sgrid = self._sgrid
+        n_found = len(out)
+        r2 = radius * radius
         for row in (r - 1, r, r + 1):
             base = row * ncols
             for col in (c - 1, c, c + 1):
+                if sgrid is not None:
+                    members = sgrid.get(base + col)
+                    if members is not None:
+                        _scan_static(out, members, x0, y0, x, y, radius, i)
                 members = grid.get(base + col)
                 if members is None:
                     continue
@@ -335,7 +374,7 @@ class World:
                     d2 = dx * dx + dy * dy
                     if d2 <= r2 and j != i:
                         out.append((j, dx, dy, math.sqrt(d2)))
-        if len(out) > n_static:
+        if len(out) > n_found or (sgrid is not None and len(out) > 1):
             out.sort()
         return out
 
@@ -358,20 +397,11 @@ class World:
                     return hit[4]
         grid = self._sgrid
         x0, y0 = self._x0, self._y0
-        r2 = radius * radius
-        out = []
+        out: list[tuple[int, float, float, float]] = []
         for key in keys:
             members = grid.get(key)
-            if members is None:
-                continue
-            for j in members:
-                dx = x0[j] - x
-                if dx > radius or dx < -radius:
-                    continue
-                dy = y0[j] - y
-                d2 = dx * dx + dy * dy
-                if d2 <= r2 and j != i:
-                    out.append((j, dx, dy, math.sqrt(d2)))
+            if members is not None:
+                _scan_static(out, members, x0, y0, x, y, radius, i)
         out.sort()
         if resting:
             self._scache[i] = (radius, x, y, self._stamp, out)
@@ -380,12 +410,15 @@ class World:
     def walls_near(self, i: int, t: float, radius: float) -> tuple[Wall, ...]:
         """Walls within ``radius`` of robot ``i``, as inward normals and distances."""
         x, y = self.position(i, t)
+        east, north = self.width - x, self.height - y
+        if x > radius and y > radius and east > radius and north > radius:
+            return ()  # the usual answer, without building the candidates
         walls = []
         for nx, ny, d in (
             (1.0, 0.0, x),
-            (-1.0, 0.0, self.width - x),
+            (-1.0, 0.0, east),
             (0.0, 1.0, y),
-            (0.0, -1.0, self.height - y),
+            (0.0, -1.0, north),
         ):
             if d <= radius:
                 walls.append(Wall(nx, ny, d))
