@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from array import array
+from bisect import bisect_left
 from typing import NamedTuple
 
 import numpy as np
@@ -85,6 +86,40 @@ def _scan_static(
             out.append((j, dx, dy, math.sqrt(d2)))
 
 
+def _scan_movers(
+    out: list[tuple[int, float, float, float]],
+    members: list[int],
+    world: World,
+    t: float,
+    x: float,
+    y: float,
+    radius: float,
+    i: int,
+    moving: bytearray,
+) -> None:
+    """Append the moving robots of ``members`` within ``radius`` of ``(x, y)`` at ``t``."""
+    x0, y0, t0, vx, vy = world._x0, world._y0, world._t0, world._vx, world._vy
+    w, h = world.width, world.height
+    r2 = radius * radius
+    for j in members:
+        if not moving[j]:
+            continue  # stopped since the rebuild: the static grid has it
+        dt = t - t0[j]
+        dx = x0[j] + vx[j] * dt
+        if not 0.0 <= dx <= w:
+            dx = _fold_scalar(dx, w)
+        dx -= x
+        if dx > radius or dx < -radius:
+            continue
+        dy = y0[j] + vy[j] * dt
+        if not 0.0 <= dy <= h:
+            dy = _fold_scalar(dy, h)
+        dy -= y
+        d2 = dx * dx + dy * dy
+        if d2 <= r2 and j != i:
+            out.append((j, dx, dy, math.sqrt(d2)))
+
+
 class World:
     """Kinematics and spatial queries of ``n`` point robots in a rectangular arena.
 
@@ -124,7 +159,15 @@ class World:
         self._range = float(cell_range)
         self._slack = 0.1 * self._range
         self._cell = self._range + 2.0 * self._slack
-        self._grid: dict[int, list[int]] = {}  # movers, by cell at ``_grid_time``
+        # The movers' grid, as of ``_grid_time``: their cell keys sorted, and their ids in
+        # that order (a rebuild is then a few whole-array operations, with no Python list
+        # per cell; a query finds a row's three cells by bisection). Robots that started
+        # moving since are in ``_extra`` by the cell they started in; robots that stopped
+        # since stay listed and are skipped (they are in the static grid).
+        self._gkeys: list[int] = []
+        self._gids: list[int] = []
+        self._indexed = bytes(self.n)  # listed in ``_gids``
+        self._extra: dict[int, list[int]] = {}
         self._grid_time = -math.inf
         self._grid_speed = 0.0  # fastest speed any robot has had since the grid was built
         self._ncols = max(1, int(math.ceil(self.width / self._cell)) + 1)
@@ -146,7 +189,7 @@ class World:
         # good while none of its nine cells has a newer stamp.
         self._sgrid: dict[int, list[int]] = {}
         self._scell = [0] * self.n
-        self._mcell = np.zeros(self.n, dtype=np.int64)  # a mover's cell in ``_grid``
+        self._mcell = [0] * self.n  # a mover's cell in ``_extra``
         self._sstamp: dict[int, int] = {}
         self._stamp = 0
         self._scache: list[tuple[float, float, float, int, list] | None] = [None] * self.n
@@ -248,44 +291,58 @@ class World:
 
     # -- spatial index -----------------------------------------------------------------
     def _mover_add(self, i: int, x: float, y: float) -> None:
+        """Index a robot that started moving.
+
+        One still listed from the last rebuild needs nothing: it has moved at most
+        ``_grid_speed`` times the time since, which is within the slack, so its listed
+        cell still serves.
+        """
+        if self._indexed[i]:
+            return
         key = self._cell_key(x, y)
         self._mcell[i] = key
-        self._grid.setdefault(key, []).append(i)
+        self._extra.setdefault(key, []).append(i)
 
     def _mover_remove(self, i: int) -> None:
-        """Drop a robot that stopped from the movers' grid."""
-        key = int(self._mcell[i])
-        cell = self._grid.get(key)
+        """Drop a robot that stopped from the movers' index (listed ones are skipped)."""
+        if self._indexed[i]:
+            return
+        key = self._mcell[i]
+        cell = self._extra.get(key)
         if cell is not None and i in cell:
             cell.remove(i)
             if not cell:
-                del self._grid[key]
+                del self._extra[key]
 
     def _refresh(self, t: float) -> None:
         """Rebuild the movers' grid once a mover may have left its cell's slack."""
         if self._grid_speed * (t - self._grid_time) <= self._slack:
             return
         movers = np.flatnonzero(self._moving)
-        grid: dict[int, list[int]] = {}
         speed = 0.0
+        keys: list[int] = []
+        ids: list[int] = []
         if len(movers):
-            pos = self.positions(t, movers)
-            cols = (pos[:, 0] // self._cell).astype(np.int64)
-            rows = (pos[:, 1] // self._cell).astype(np.int64)
-            keys = rows * self._ncols + cols
-            order = np.argsort(keys, kind="stable")
-            sorted_keys = keys[order]
-            bounds = (np.flatnonzero(np.diff(sorted_keys)) + 1).tolist()
-            ids = movers[order].tolist()
-            starts, ends = [0, *bounds], [*bounds, len(ids)]
-            # one list of ids per occupied cell, built without a Python-level loop (a
-            # sparse swarm rebuilds often and has about one mover per cell)
-            cells = map(ids.__getitem__, map(slice, starts, ends))
-            grid = dict(zip(sorted_keys[starts].tolist(), cells, strict=True))
-            self._mcell[movers] = keys
             vx, vy = np.frombuffer(self._vx)[movers], np.frombuffer(self._vy)[movers]
-            speed = float(np.hypot(vx, vy).max())
-        self._grid = grid
+            dt = t - np.frombuffer(self._t0)[movers]
+            w2, h2 = 2.0 * self.width, 2.0 * self.height
+            # Cells only: the reflection fold as ``size - |size - (u mod 2 size)|``, which
+            # may differ from :meth:`positions` in the last bit; the slack absorbs that.
+            x = self.width - np.abs(
+                self.width - np.mod(np.frombuffer(self._x0)[movers] + vx * dt, w2)
+            )
+            y = self.height - np.abs(
+                self.height - np.mod(np.frombuffer(self._y0)[movers] + vy * dt, h2)
+            )
+            inv = 1.0 / self._cell
+            cell_keys = (y * inv).astype(np.int64) * self._ncols + (x * inv).astype(np.int64)
+            order = np.argsort(cell_keys, kind="stable")
+            keys = cell_keys[order].tolist()
+            ids = movers[order].tolist()
+            speed = math.sqrt(float((vx * vx + vy * vy).max()))
+        self._gkeys, self._gids = keys, ids
+        self._indexed = bytes(self._moving_b)
+        self._extra = {}
         self._grid_time = t
         self._grid_speed = speed
         self.rebuilds += 1
@@ -334,11 +391,11 @@ class World:
             y = _fold_scalar(y0[i] + vyi * dt, h)
         c, r = int(x // cell), int(y // cell)
         ncols = self._ncols
-        grid = self._grid
+        gkeys, extra = self._gkeys, self._extra
         if not self._moving_b[i]:
             keys = [row * ncols + col for row in (r - 1, r, r + 1) for col in (c - 1, c, c + 1)]
             out = self._search_static(i, x, y, radius, keys)
-            if not grid:
+            if not gkeys and not extra:
                 return out
             out = list(out)
             sgrid = None
@@ -348,32 +405,29 @@ class World:
             out = []
             sgrid = self._sgrid
         n_found = len(out)
-        r2 = radius * radius
-        for row in (r - 1, r, r + 1):
-            base = row * ncols
-            for col in (c - 1, c, c + 1):
-                if sgrid is not None:
+        if sgrid is not None:
+            for row in (r - 1, r, r + 1):
+                base = row * ncols
+                for col in (c - 1, c, c + 1):
                     members = sgrid.get(base + col)
                     if members is not None:
                         _scan_static(out, members, x0, y0, x, y, radius, i)
-                members = grid.get(base + col)
-                if members is None:
-                    continue
-                for j in members:
-                    dt = t - t0[j]
-                    dx = x0[j] + vx[j] * dt
-                    if not 0.0 <= dx <= w:
-                        dx = _fold_scalar(dx, w)
-                    dx -= x
-                    if dx > radius or dx < -radius:
-                        continue
-                    dy = y0[j] + vy[j] * dt
-                    if not 0.0 <= dy <= h:
-                        dy = _fold_scalar(dy, h)
-                    dy -= y
-                    d2 = dx * dx + dy * dy
-                    if d2 <= r2 and j != i:
-                        out.append((j, dx, dy, math.sqrt(d2)))
+        moving = self._moving_b
+        if gkeys:
+            gids = self._gids
+            for row in (r - 1, r, r + 1):
+                first = row * ncols + c - 1  # the row's three cells are consecutive keys
+                lo = bisect_left(gkeys, first)
+                hi = bisect_left(gkeys, first + 3, lo)
+                if hi > lo:
+                    _scan_movers(out, gids[lo:hi], self, t, x, y, radius, i, moving)
+        if extra:
+            for row in (r - 1, r, r + 1):
+                base = row * ncols
+                for col in (c - 1, c, c + 1):
+                    members = extra.get(base + col)
+                    if members is not None:
+                        _scan_movers(out, members, self, t, x, y, radius, i, moving)
         if len(out) > n_found or (sgrid is not None and len(out) > 1):
             out.sort()
         return out
