@@ -213,6 +213,8 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         self.partner_k = -1
         self.mute = 0  # robots presumed crashed (kept across groups, gossiped within them)
         self.suspects: dict[int, float] = {}
+        self._info: tuple[tuple, GroupInfo] | None = None  # the last group record sent
+        self._last_beacon: Beacon | None = None
         self._dispatch = {
             Beacon: self._on_beacon,
             PairReq: self._on_pair_req,
@@ -253,10 +255,18 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         return self.t0 + self.p.group_life + self.p.join_bonus * (self.joined.bit_count() - 2)
 
     def group_info(self) -> GroupInfo:
-        """An immutable copy of my group record, for beacons and acks."""
-        return GroupInfo(
-            self.gid, self.t0, self.joined, self.left, self.chain, self.dominant, self.mute
-        )
+        """An immutable copy of my group record, for beacons and acks.
+
+        The record changes far less often than a member beacons, so the last copy is
+        reused while its fields are unchanged (it is immutable: sharing it is safe).
+        """
+        fields = (self.gid, self.t0, self.joined, self.left, self.chain, self.dominant, self.mute)
+        last = self._info
+        if last is not None and last[0] == fields:
+            return last[1]
+        info = GroupInfo(*fields)
+        self._info = (fields, info)
+        return info
 
     def _adopt(self, g: GroupInfo) -> None:
         self.gid, self.t0 = g.gid, g.t0
@@ -349,8 +359,13 @@ class AggregationProtocol(HandshakeMixin, Protocol):
 
     # ---- beacons -------------------------------------------------------------------------
     def _beacon_msg(self) -> Beacon:
-        g = self.group_info() if self.state in _IN_GROUP else None
-        return Beacon(self.state, self.seed, self.k, g)
+        st = self.state
+        g = self.group_info() if st in _IN_GROUP else None
+        last = self._last_beacon  # reused while nothing in it changed (it is immutable)
+        if last is not None and last.group is g and last.state == st and last.k == self.k:
+            return last
+        b = self._last_beacon = Beacon(st, self.seed, self.k, g)
+        return b
 
     def _beacon(self, ctx: Context) -> None:
         ctx.broadcast(self._beacon_msg())
@@ -582,6 +597,8 @@ class AggregationProtocol(HandshakeMixin, Protocol):
 
     def _update_links(self, ctx: Context, ids: list[int]) -> None:
         new = set(ids)
+        if new == self.links:
+            return  # the usual tick: nothing to declare or withdraw
         for j in sorted(self.links - new):
             ctx.unlink(j)
         for j in sorted(new - self.links):
@@ -609,9 +626,12 @@ class AggregationProtocol(HandshakeMixin, Protocol):
             self._schedule_wall(ctx)
 
     def _schedule_wall(self, ctx: Context) -> None:
+        walls = ctx.sense_walls()
+        if not walls:
+            return  # no wall within sensing range (the usual case): no velocity to read
         vx, vy = ctx.velocity
         horizon = self.p.beacon_period
-        for w in ctx.sense_walls():
+        for w in walls:
             vn = vx * w.nx + vy * w.ny
             if vn < 0.0:
                 t = w.dist / -vn
