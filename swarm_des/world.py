@@ -86,40 +86,6 @@ def _scan_static(
             out.append((j, dx, dy, math.sqrt(d2)))
 
 
-def _scan_movers(
-    out: list[tuple[int, float, float, float]],
-    members: list[int],
-    world: World,
-    t: float,
-    x: float,
-    y: float,
-    radius: float,
-    i: int,
-    moving: bytearray,
-) -> None:
-    """Append the moving robots of ``members`` within ``radius`` of ``(x, y)`` at ``t``."""
-    x0, y0, t0, vx, vy = world._x0, world._y0, world._t0, world._vx, world._vy
-    w, h = world.width, world.height
-    r2 = radius * radius
-    for j in members:
-        if not moving[j]:
-            continue  # stopped since the rebuild: the static grid has it
-        dt = t - t0[j]
-        dx = x0[j] + vx[j] * dt
-        if not 0.0 <= dx <= w:
-            dx = _fold_scalar(dx, w)
-        dx -= x
-        if dx > radius or dx < -radius:
-            continue
-        dy = y0[j] + vy[j] * dt
-        if not 0.0 <= dy <= h:
-            dy = _fold_scalar(dy, h)
-        dy -= y
-        d2 = dx * dx + dy * dy
-        if d2 <= r2 and j != i:
-            out.append((j, dx, dy, math.sqrt(d2)))
-
-
 class World:
     """Kinematics and spatial queries of ``n`` point robots in a rectangular arena.
 
@@ -387,11 +353,15 @@ class World:
             x, y = x0[i], y0[i]
         else:
             dt = t - t0[i]
-            x = _fold_scalar(x0[i] + vxi * dt, w)
-            y = _fold_scalar(y0[i] + vyi * dt, h)
+            x = x0[i] + vxi * dt
+            if not 0.0 <= x <= w:
+                x = _fold_scalar(x, w)
+            y = y0[i] + vyi * dt
+            if not 0.0 <= y <= h:
+                y = _fold_scalar(y, h)
         c, r = int(x // cell), int(y // cell)
         ncols = self._ncols
-        gkeys, extra = self._gkeys, self._extra
+        gkeys, gids, extra = self._gkeys, self._gids, self._extra
         if not self._moving_b[i]:
             keys = [row * ncols + col for row in (r - 1, r, r + 1) for col in (c - 1, c, c + 1)]
             out = self._search_static(i, x, y, radius, keys)
@@ -401,33 +371,44 @@ class World:
             sgrid = None
         else:
             # A mover's static answer is not cached: both grids are read in one pass over
-            # the nine cells (a sparse swarm's queries mostly find nothing in either).
+            # the rows (a sparse swarm's queries mostly find nothing but the querier).
             out = []
-            sgrid = self._sgrid
+            sgrid = self._sgrid or None
         n_found = len(out)
-        if sgrid is not None:
-            for row in (r - 1, r, r + 1):
-                base = row * ncols
-                for col in (c - 1, c, c + 1):
-                    members = sgrid.get(base + col)
+        r2 = radius * radius
+        moving = self._moving_b
+        for row in (r - 1, r, r + 1):
+            first = row * ncols + c - 1  # the row's three cells are consecutive keys
+            if sgrid is not None:
+                for key in (first, first + 1, first + 2):
+                    members = sgrid.get(key)
                     if members is not None:
                         _scan_static(out, members, x0, y0, x, y, radius, i)
-        moving = self._moving_b
-        if gkeys:
-            gids = self._gids
-            for row in (r - 1, r, r + 1):
-                first = row * ncols + c - 1  # the row's three cells are consecutive keys
-                lo = bisect_left(gkeys, first)
-                hi = bisect_left(gkeys, first + 3, lo)
-                if hi > lo:
-                    _scan_movers(out, gids[lo:hi], self, t, x, y, radius, i, moving)
-        if extra:
-            for row in (r - 1, r, r + 1):
-                base = row * ncols
-                for col in (c - 1, c, c + 1):
-                    members = extra.get(base + col)
+            lo = bisect_left(gkeys, first)
+            hi = bisect_left(gkeys, first + 3, lo)
+            cand = gids[lo:hi]
+            if extra:
+                for key in (first, first + 1, first + 2):
+                    members = extra.get(key)
                     if members is not None:
-                        _scan_movers(out, members, self, t, x, y, radius, i, moving)
+                        cand += members
+            for j in cand:
+                if j == i or not moving[j]:
+                    continue  # myself, or stopped since the rebuild (the static grid has it)
+                dt = t - t0[j]
+                dx = x0[j] + vx[j] * dt
+                if not 0.0 <= dx <= w:
+                    dx = _fold_scalar(dx, w)
+                dx -= x
+                if dx > radius or dx < -radius:
+                    continue
+                dy = y0[j] + vy[j] * dt
+                if not 0.0 <= dy <= h:
+                    dy = _fold_scalar(dy, h)
+                dy -= y
+                d2 = dx * dx + dy * dy
+                if d2 <= r2:
+                    out.append((j, dx, dy, math.sqrt(d2)))
         if len(out) > n_found or (sgrid is not None and len(out) > 1):
             out.sort()
         return out
