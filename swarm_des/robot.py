@@ -106,6 +106,8 @@ class RobotContext:
         "_resume",
         "_sense_t",
         "_sense_val",
+        "_found",
+        "_found_val",
         "_last_ids",
         "_on_tick",
         "_on_message",
@@ -143,6 +145,8 @@ class RobotContext:
         self._resume: simpy.Event | None = None
         self._sense_t = -math.inf
         self._sense_val: tuple[Neighbour, ...] = ()
+        self._found: list[tuple[int, float, float, float]] | None = None  # and its tuple:
+        self._found_val: tuple[Neighbour, ...] = ()  # the world's answers are not changed
         self._last_ids: frozenset[int] = frozenset()
         self._on_tick = getattr(protocol, "on_tick", _noop)
         self._on_message = getattr(protocol, "on_message", _noop)
@@ -172,8 +176,11 @@ class RobotContext:
         cfg = self.config
         if found and (cfg.range_noise or cfg.bearing_noise):
             val = self._noisy(found)
+        elif found is self._found:  # the world's cached answer again (a robot at rest)
+            val = self._found_val
         else:
             val = tuple(map(Neighbour._make, found))
+            self._found, self._found_val = found, val
         self._sense_t, self._sense_val = now, val
         return val
 

@@ -150,13 +150,13 @@ class World:
         self._placed = 0  # teleports so far: they move robots without a velocity
         self._last: list[tuple[float, float, int, list[tuple[int, float, float, float]]] | None]
         self._last = [None] * self.n
-        # Robots at rest, by the cell of their exact position, and the change stamp of each
-        # cell (a robot stopped, started or was placed there): a cached static answer is
-        # good while none of its nine cells has a newer stamp.
+        # Robots at rest, by the cell of their exact position, and for each cell the newest
+        # change stamp of the nine cells around it (a robot stopped, started or was placed
+        # there): a cached static answer is good while its cell's stamp is not newer.
         self._sgrid: dict[int, list[int]] = {}
         self._scell = [0] * self.n
         self._mcell = [0] * self.n  # a mover's cell in ``_extra``
-        self._sstamp: dict[int, int] = {}
+        self._bstamp: dict[int, int] = {}
         self._stamp = 0
         self._scache: list[tuple[float, float, float, int, list] | None] = [None] * self.n
         for i in range(self.n):
@@ -169,8 +169,7 @@ class World:
         key = self._cell_key(x, y)
         self._scell[i] = key
         self._sgrid.setdefault(key, []).append(i)
-        self._stamp += 1
-        self._sstamp[key] = self._stamp
+        self._touch(key)
 
     def _static_remove(self, i: int) -> None:
         key = self._scell[i]
@@ -178,8 +177,14 @@ class World:
         cell.remove(i)
         if not cell:
             del self._sgrid[key]
-        self._stamp += 1
-        self._sstamp[key] = self._stamp
+        self._touch(key)
+
+    def _touch(self, key: int) -> None:
+        """Stamp a change of the static cell ``key`` on the nine blocks that contain it."""
+        self._stamp = stamp = self._stamp + 1
+        stamps, ncols = self._bstamp, self._ncols
+        for row in (key - ncols, key, key + ncols):
+            stamps[row - 1] = stamps[row] = stamps[row + 1] = stamp
 
     @property
     def moving(self) -> np.ndarray:
@@ -363,16 +368,15 @@ class World:
         ncols = self._ncols
         gkeys, gids, extra = self._gkeys, self._gids, self._extra
         if not self._moving_b[i]:
-            keys = [row * ncols + col for row in (r - 1, r, r + 1) for col in (c - 1, c, c + 1)]
-            out = self._search_static(i, x, y, radius, keys)
+            out = cached = self._search_static(i, x, y, radius, r * ncols + c)
             if not gkeys and not extra:
                 return out
-            out = list(out)
             sgrid = None
         else:
             # A mover's static answer is not cached: both grids are read in one pass over
             # the rows (a sparse swarm's queries mostly find nothing but the querier).
             out = []
+            cached = None
             sgrid = self._sgrid or None
         n_found = len(out)
         r2 = radius * radius
@@ -408,38 +412,42 @@ class World:
                 dy -= y
                 d2 = dx * dx + dy * dy
                 if d2 <= r2:
+                    if out is cached:  # copied only when a mover joins the cached answer
+                        out = list(cached)
                     out.append((j, dx, dy, math.sqrt(d2)))
         if len(out) > n_found or (sgrid is not None and len(out) > 1):
             out.sort()
         return out
 
     def _search_static(
-        self, i: int, x: float, y: float, radius: float, keys: list[int]
+        self, i: int, x: float, y: float, radius: float, key: int
     ) -> list[tuple[int, float, float, float]]:
-        """Robots at rest within ``radius`` of ``(x, y)`` (robot ``i``), sorted by id.
+        """Robots at rest within ``radius`` of resting robot ``i`` at ``(x, y)`` in cell ``key``.
 
-        A resting robot's answer is cached with the stamp it was computed at; it stays good
-        until a robot stops, starts or is placed in one of the nine cells.  The arithmetic
-        is the moving case's with zero velocity, so the floats are the same.
+        Sorted by id.  The answer is cached with the stamp it was computed at; it stays
+        good until a robot stops, starts or is placed in one of the nine cells (the
+        returned list is shared: callers must not change it).  The arithmetic is the
+        moving case's with zero velocity, so the floats are the same.
         """
-        stamps = self._sstamp
-        resting = not self._moving_b[i]
-        if resting:
-            hit = self._scache[i]
-            if hit is not None and hit[0] == radius and hit[1] == x and hit[2] == y:
-                newest = max([stamps.get(k, 0) for k in keys])
-                if newest <= hit[3]:
-                    return hit[4]
-        grid = self._sgrid
+        hit = self._scache[i]
+        if (
+            hit is not None
+            and hit[0] == radius
+            and hit[1] == x
+            and hit[2] == y
+            and self._bstamp.get(key, 0) <= hit[3]
+        ):
+            return hit[4]
+        grid, ncols = self._sgrid, self._ncols
         x0, y0 = self._x0, self._y0
         out: list[tuple[int, float, float, float]] = []
-        for key in keys:
-            members = grid.get(key)
-            if members is not None:
-                _scan_static(out, members, x0, y0, x, y, radius, i)
+        for row in (key - ncols, key, key + ncols):
+            for k in (row - 1, row, row + 1):
+                members = grid.get(k)
+                if members is not None:
+                    _scan_static(out, members, x0, y0, x, y, radius, i)
         out.sort()
-        if resting:
-            self._scache[i] = (radius, x, y, self._stamp, out)
+        self._scache[i] = (radius, x, y, self._stamp, out)
         return out
 
     def walls_near(self, i: int, t: float, radius: float) -> tuple[Wall, ...]:
