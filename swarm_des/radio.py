@@ -163,17 +163,17 @@ class Radio:
         found = self.world.within(sender, now, self.range)
         n = len(found)
         kind = self._kinds.get(type(msg))
-        if kind is None or not n:
+        if kind is None:
             kind = self._count_send(msg, n, sender)
-            if not n:  # nobody in range (a sparse swarm's usual beacon): nothing to schedule
-                self._next_id += 1
-                return 0
-        else:  # :meth:`_count_send` and :meth:`_new_id`, inlined for the common case
+        else:  # :meth:`_count_send`, inlined for the common case
             c = self.counters
             c.sent += 1
             kind["sent"] += 1
             c.copies += n
             kind["copies"] += n
+        if not n:  # nobody in range (a sparse swarm's usual beacon): nothing to schedule
+            self._next_id += 1
+            return 0
         send = _Send(self._next_id, kind, sender, msg, now)
         self._next_id += 1
         if self._faultless:  # the common case, kept free of per-copy fault checks

@@ -19,7 +19,7 @@ from heapq import heappush
 from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
-from simpy.events import NORMAL, Timeout
+from simpy.events import NORMAL, URGENT
 
 from swarm_des.errors import ProtocolError
 from swarm_des.guards import trace_value
@@ -72,6 +72,27 @@ class Timer:
         self.cancelled = True
 
 
+class _Step:
+    """One step of a robot's life on simpy's heap (slotted, like :class:`Timer`)."""
+
+    __slots__ = ("callbacks",)
+    _ok = True
+
+    def __init__(self, callbacks: list[Callable[[Any], None]]) -> None:
+        self.callbacks = callbacks
+
+
+def _step(
+    env: simpy.Environment,
+    delay: float,
+    callback: Callable[[Any], None] | None,
+    priority: int = NORMAL,
+) -> None:
+    """Push a step as ``env.schedule`` would (same key; ``delay`` 0 stays an int)."""
+    step = _Step([] if callback is None else [callback])
+    heappush(env._queue, (env._now + delay, priority, next(env._eid), step))
+
+
 class RobotContext:
     """One robot as its protocol sees it.
 
@@ -104,6 +125,8 @@ class RobotContext:
         "_timers",
         "_paused",
         "_resume",
+        "_draws",
+        "_wake_delay",
         "_sense_t",
         "_sense_val",
         "_found",
@@ -142,7 +165,9 @@ class RobotContext:
         self._noise = noise
         self._timers: dict[str, Timer] = {}
         self._paused = False
-        self._resume: simpy.Event | None = None
+        self._resume = False  # the tick is paused and waits for resume_ticks
+        self._draws: list[float] = []  # tick intervals drawn ahead, next last
+        self._wake_delay = 0.0
         self._sense_t = -math.inf
         self._sense_val: tuple[Neighbour, ...] = ()
         self._found: list[tuple[int, float, float, float]] | None = None  # and its tuple:
@@ -310,34 +335,49 @@ class RobotContext:
     def resume_ticks(self) -> None:
         """Restart a paused control tick."""
         self._paused = False
-        resume = self._resume
-        if resume is not None and not resume.triggered:
-            self._resume = None
-            resume.succeed()
+        if self._resume:  # waiting: the next step now (as a succeeded resume event)
+            self._resume = False
+            _step(self._env, 0, self._life_tick)
 
     # -- kernel side: the simulation calls these; protocols never do ---------------------
-    def _process(self, wake_delay: float) -> Any:
-        """The robot's simpy process: sleep, start, then tick until crashed."""
-        env = self._env
+    # A robot's life (sleep, start, then tick until crashed) is a chain of heap entries,
+    # each pushed at the moment, with the key, that the simpy process it replaces would
+    # have scheduled its event (Initialize, Timeout, the resume event, the process's end),
+    # so the order of events and their count are the process's; a tick then costs one
+    # callback instead of a Timeout and a generator resume.
+    def _begin(self, wake_delay: float) -> None:
+        """Start the robot's life (as ``env.process`` would: an urgent step now)."""
+        self._wake_delay = wake_delay
+        _step(self._env, 0, self._life_init, URGENT)
+
+    def _life_init(self, _e: Any) -> None:
         self._call("on_init", getattr(self.protocol, "on_init", _noop))
-        yield Timeout(env, wake_delay)
+        _step(self._env, self._wake_delay, self._life_wake)
+
+    def _life_wake(self, _e: Any) -> None:
         if self.crashed:
+            _step(self._env, 0, None)  # the process's end (an event nobody waits on)
             return
         self.asleep = False
         self._sim.record(self.id, "wake", {})
         self._call("on_start", getattr(self.protocol, "on_start", _noop))
-        yield Timeout(env, self._clock.random() * self._period)
-        jitter, period, clock = self._jitter, self._period, self._clock
-        draws: list[float] = []
-        while not self.crashed:
-            if self._paused:
-                self._resume = env.event()
-                yield self._resume
-                continue
-            self._tick()
-            if not draws:
-                draws = (clock.uniform(-jitter, jitter, 256) + period).tolist()[::-1]
-            yield Timeout(env, draws.pop())
+        _step(self._env, self._clock.random() * self._period, self._life_tick)
+
+    def _life_tick(self, _e: Any) -> None:
+        if self.crashed:
+            _step(self._env, 0, None)
+            return
+        if self._paused:
+            self._resume = True  # :meth:`resume_ticks` takes the next step
+            return
+        self._tick()
+        draws = self._draws
+        if not draws:
+            jitter = self._jitter
+            draws = self._draws = (
+                self._clock.uniform(-jitter, jitter, 256) + self._period
+            ).tolist()[::-1]
+        _step(self._env, draws.pop(), self._life_tick)
 
     def _tick(self) -> None:
         if self._on_changed is not None:

@@ -198,7 +198,7 @@ class Simulation:
         lo, hi = self.config.dormant
         wake = self.rngs.subsystem("dormant").uniform(lo, hi, self.config.robots)
         for robot, delay in zip(self.robots, wake.tolist(), strict=True):
-            self.env.process(robot._process(delay))
+            robot._begin(delay)
         for crash in self.config.faults.crashes:
             robot = self.robots[crash.robot]
             ScheduledEvent(self.env, crash.time, lambda _e, r=robot: r._crash())
