@@ -64,6 +64,9 @@ def _fold_scalar(u: float, size: float) -> float:
     return 2.0 * size - m if m > size else m
 
 
+_FEW_MOVERS = 128  # below this many movers a grid rebuild is cheaper in plain Python
+
+
 def _scan_static(
     out: list[tuple[int, float, float, float]],
     members: list[int],
@@ -293,7 +296,9 @@ class World:
         speed = 0.0
         keys: list[int] = []
         ids: list[int] = []
-        if len(movers):
+        if 0 < len(movers) <= _FEW_MOVERS:
+            keys, ids, speed = self._cells_of(movers.tolist(), t)
+        elif len(movers):
             vx, vy = np.frombuffer(self._vx)[movers], np.frombuffer(self._vy)[movers]
             dt = t - np.frombuffer(self._t0)[movers]
             w2, h2 = 2.0 * self.width, 2.0 * self.height
@@ -317,6 +322,26 @@ class World:
         self._grid_time = t
         self._grid_speed = speed
         self.rebuilds += 1
+
+    def _cells_of(self, movers: list[int], t: float) -> tuple[list[int], list[int], float]:
+        """:meth:`_refresh`'s sorted cell keys, ids and top speed for a few movers, in plain
+        Python (numpy's per-call overhead dominates below about a hundred)."""
+        x0, y0, t0, vx, vy = self._x0, self._y0, self._t0, self._vx, self._vy
+        w, h, ncols = self.width, self.height, self._ncols
+        inv = 1.0 / self._cell
+        pairs = []
+        top = 0.0
+        for j in movers:
+            vxj, vyj = vx[j], vy[j]
+            dt = t - t0[j]
+            x = _fold_scalar(x0[j] + vxj * dt, w)
+            y = _fold_scalar(y0[j] + vyj * dt, h)
+            pairs.append((int(y * inv) * ncols + int(x * inv), j))
+            v2 = vxj * vxj + vyj * vyj
+            if v2 > top:
+                top = v2
+        pairs.sort()
+        return [p[0] for p in pairs], [p[1] for p in pairs], math.sqrt(top)
 
     def within(self, i: int, t: float, radius: float) -> list[tuple[int, float, float, float]]:
         """Robots within ``radius`` of robot ``i`` at ``t``, sorted by id.
