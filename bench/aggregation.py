@@ -8,13 +8,21 @@ process just before and just after each run, and the faster of the two is the re
 so a loaded machine slows both sides alike.  Goal (issue 14): events per wall second at
 least 12 % of bare timeouts per second at 100 and 1,000 robots.
 
+An event is one entry taken off simpy's heap (a timer, a message copy's delivery, a
+control tick, the observer's check), so the ratio is the mean event's cost against a bare
+timeout's.  ``--repeat`` runs each size again (same seed, same trace) and prints the median
+ratio: on a shared machine single runs scatter by a factor of two.  The load average is
+printed before and after.
+
     python bench/aggregation.py [--sizes 30,100,300,1000] [--caps 600,600,120,60] [--seed 1]
+                                [--repeat 1]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -34,34 +42,56 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--caps", default="600,600,120,60", help="simulated-time cap per size")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--timeouts", type=int, default=300_000, help="bare timeouts per measure")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per size (median ratio)")
     args = ap.parse_args(argv)
+    if args.repeat < 1:
+        ap.error("--repeat: must be >= 1")
     sizes = [int(x) for x in args.sizes.split(",")]
     caps = [float(x) for x in args.caps.split(",")]
     if len(caps) != len(sizes):
         ap.error("--caps: one cap per size")
+    print("load average (1, 5, 15 min) before: " + _load())
     print(
         f"{'robots':>6} {'sim_s':>8} {'wall_s':>8} {'sim/wall':>9} {'events':>9} "
         f"{'events/s':>9} {'bare/s':>9} {'ratio':>6} aggregated"
     )
+    medians = {}
     for n, cap in zip(sizes, caps, strict=True):
-        side = arena_side(n)
-        cfg = SwarmConfig(robots=n, arena=(side, side))
-        before = bare_timeouts(args.timeouts)
-        run = run_aggregation(
-            cfg, AggregationParams(), seed=args.seed, until=cap, hold=0.0, keep_trace=False
-        )
-        bare = max(before, bare_timeouts(args.timeouts))
-        r = run.result
-        rate = r.events / r.wall_s
-        agg = run.summary["aggregation_time"]
-        print(
-            f"{n:6d} {r.sim_time:8.1f} {r.wall_s:8.2f} {r.sim_time / r.wall_s:8.1f}x "
-            f"{r.events:9d} {rate:9.0f} {bare:9.0f} {rate / bare:6.3f} "
-            + (f"at {agg:.1f} s" if agg is not None else "no (cap)"),
-            flush=True,
-        )
+        ratios = [_one(n, cap, args.seed, args.timeouts) for _ in range(args.repeat)]
+        medians[n] = statistics.median(ratios)
+    print("load average (1, 5, 15 min) after: " + _load())
+    if args.repeat > 1:
+        print("median ratio: " + ", ".join(f"{n} robots {m:.3f}" for n, m in medians.items()))
     print(f"goal: ratio >= {GOAL} at 100 and 1,000 robots")
     return 0
+
+
+def _one(n: int, cap: float, seed: int, timeouts: int) -> float:
+    """One run of ``n`` robots, measured between two bare-timeout measures; its ratio."""
+    side = arena_side(n)
+    cfg = SwarmConfig(robots=n, arena=(side, side))
+    before = bare_timeouts(timeouts)
+    run = run_aggregation(
+        cfg, AggregationParams(), seed=seed, until=cap, hold=0.0, keep_trace=False
+    )
+    bare = max(before, bare_timeouts(timeouts))
+    r = run.result
+    rate = r.events / r.wall_s
+    agg = run.summary["aggregation_time"]
+    print(
+        f"{n:6d} {r.sim_time:8.1f} {r.wall_s:8.2f} {r.sim_time / r.wall_s:8.1f}x "
+        f"{r.events:9d} {rate:9.0f} {bare:9.0f} {rate / bare:6.3f} "
+        + (f"at {agg:.1f} s" if agg is not None else "no (cap)"),
+        flush=True,
+    )
+    return rate / bare
+
+
+def _load() -> str:
+    try:
+        return ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:  # not available on this platform
+        return "n/a"
 
 
 if __name__ == "__main__":
