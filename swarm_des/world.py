@@ -228,6 +228,11 @@ class World:
 
     def set_velocity(self, i: int, t: float, vx: float, vy: float) -> None:
         """Re-base robot ``i`` at time ``t`` and give it velocity ``(vx, vy)`` (clipped)."""
+        if vx == 0.0 and vy == 0.0 and not self._moving_b[i]:
+            # Already at rest (settled members re-assert it every poll): its position, the
+            # grids, the caches and the link graph's view of it all stay as they are; a
+            # robot at rest has no use for its time base.
+            return
         speed = math.hypot(vx, vy)
         if speed > self.max_speed:
             scale = self.max_speed / speed
