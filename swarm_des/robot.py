@@ -1,4 +1,4 @@
-"""The robot process and :class:`RobotContext`, the only surface protocols touch.
+"""A robot's life on the event heap and :class:`RobotContext`, the only surface protocols touch.
 
 A robot's life: asleep for a dormant time drawn from ``config.dormant`` (its protocol's
 ``on_init`` runs at t=0 and may already set a velocity), then awake: ``on_start``, then a
