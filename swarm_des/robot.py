@@ -1,4 +1,4 @@
-"""The robot process and :class:`RobotContext`, the only surface protocols touch.
+"""A robot's life on the event heap and :class:`RobotContext`, the only surface protocols touch.
 
 A robot's life: asleep for a dormant time drawn from ``config.dormant`` (its protocol's
 ``on_init`` runs at t=0 and may already set a velocity), then awake: ``on_start``, then a
@@ -15,13 +15,13 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Callable
+from heapq import heappush
 from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
-from simpy.events import Timeout
+from simpy.events import NORMAL, URGENT
 
 from swarm_des.errors import ProtocolError
-from swarm_des.events import ScheduledEvent
 from swarm_des.guards import trace_value
 from swarm_des.world import Neighbour, Wall
 
@@ -38,11 +38,19 @@ def _noop(*_args: Any) -> None:
     return None
 
 
-class Timer(ScheduledEvent):
+class Timer:
     """Handle of a pending timer; :meth:`cancel` stops it from firing.
 
-    The handle is itself the scheduled event, so a timer costs one event and no closure.
+    The handle is itself the scheduled entry on simpy's heap, so a timer costs one event
+    and no closure.  Like the radio's deliveries it is not a simpy ``Event``:
+    ``Environment.step`` reads only ``callbacks`` (then sets it to None) and ``_ok`` of
+    what it pops, and nothing ever waits on a timer, so a slotted object pushed with
+    the key ``env.schedule`` would build (``(now + delay, NORMAL, next id)``, hence the
+    same order) is enough and costs a fraction of an Event (simpy >= 4.1).
     """
+
+    __slots__ = ("callbacks", "name", "data", "due", "cancelled")
+    _ok = True  # (read by Environment.step: a timer never fails)
 
     def __init__(
         self,
@@ -54,13 +62,35 @@ class Timer(ScheduledEvent):
     ) -> None:
         self.name = name
         self.data = data
-        self.due = env.now + delay
+        self.due = due = env._now + delay
         self.cancelled = False
-        super().__init__(env, delay, callback)
+        self.callbacks = [callback]
+        heappush(env._queue, (due, NORMAL, next(env._eid), self))
 
     def cancel(self) -> None:
         """Stop the timer from firing (idempotent)."""
         self.cancelled = True
+
+
+class _Step:
+    """One step of a robot's life on simpy's heap (slotted, like :class:`Timer`)."""
+
+    __slots__ = ("callbacks",)
+    _ok = True
+
+    def __init__(self, callbacks: list[Callable[[Any], None]]) -> None:
+        self.callbacks = callbacks
+
+
+def _step(
+    env: simpy.Environment,
+    delay: float,
+    callback: Callable[[Any], None] | None,
+    priority: int = NORMAL,
+) -> None:
+    """Push a step as ``env.schedule`` would (same key; ``delay`` 0 stays an int)."""
+    step = _Step([] if callback is None else [callback])
+    heappush(env._queue, (env._now + delay, priority, next(env._eid), step))
 
 
 class RobotContext:
@@ -95,8 +125,12 @@ class RobotContext:
         "_timers",
         "_paused",
         "_resume",
+        "_draws",
+        "_wake_delay",
         "_sense_t",
         "_sense_val",
+        "_found",
+        "_found_val",
         "_last_ids",
         "_on_tick",
         "_on_message",
@@ -131,9 +165,13 @@ class RobotContext:
         self._noise = noise
         self._timers: dict[str, Timer] = {}
         self._paused = False
-        self._resume: simpy.Event | None = None
+        self._resume = False  # the tick is paused and waits for resume_ticks
+        self._draws: list[float] = []  # tick intervals drawn ahead, next last
+        self._wake_delay = 0.0
         self._sense_t = -math.inf
         self._sense_val: tuple[Neighbour, ...] = ()
+        self._found: list[tuple[int, float, float, float]] | None = None  # and its tuple:
+        self._found_val: tuple[Neighbour, ...] = ()  # the world's answers are not changed
         self._last_ids: frozenset[int] = frozenset()
         self._on_tick = getattr(protocol, "on_tick", _noop)
         self._on_message = getattr(protocol, "on_message", _noop)
@@ -163,8 +201,11 @@ class RobotContext:
         cfg = self.config
         if found and (cfg.range_noise or cfg.bearing_noise):
             val = self._noisy(found)
+        elif found is self._found:  # the world's cached answer again (a robot at rest)
+            val = self._found_val
         else:
             val = tuple(map(Neighbour._make, found))
+            self._found, self._found_val = found, val
         self._sense_t, self._sense_val = now, val
         return val
 
@@ -294,34 +335,49 @@ class RobotContext:
     def resume_ticks(self) -> None:
         """Restart a paused control tick."""
         self._paused = False
-        resume = self._resume
-        if resume is not None and not resume.triggered:
-            self._resume = None
-            resume.succeed()
+        if self._resume:  # waiting: the next step now (as a succeeded resume event)
+            self._resume = False
+            _step(self._env, 0, self._life_tick)
 
     # -- kernel side: the simulation calls these; protocols never do ---------------------
-    def _process(self, wake_delay: float) -> Any:
-        """The robot's simpy process: sleep, start, then tick until crashed."""
-        env = self._env
+    # A robot's life (sleep, start, then tick until crashed) is a chain of heap entries,
+    # each pushed at the moment, with the key, that the simpy process it replaces would
+    # have scheduled its event (Initialize, Timeout, the resume event, the process's end),
+    # so the order of events and their count are the process's; a tick then costs one
+    # callback instead of a Timeout and a generator resume.
+    def _begin(self, wake_delay: float) -> None:
+        """Start the robot's life (as ``env.process`` would: an urgent step now)."""
+        self._wake_delay = wake_delay
+        _step(self._env, 0, self._life_init, URGENT)
+
+    def _life_init(self, _e: Any) -> None:
         self._call("on_init", getattr(self.protocol, "on_init", _noop))
-        yield Timeout(env, wake_delay)
+        _step(self._env, self._wake_delay, self._life_wake)
+
+    def _life_wake(self, _e: Any) -> None:
         if self.crashed:
+            _step(self._env, 0, None)  # the process's end (an event nobody waits on)
             return
         self.asleep = False
         self._sim.record(self.id, "wake", {})
         self._call("on_start", getattr(self.protocol, "on_start", _noop))
-        yield Timeout(env, self._clock.random() * self._period)
-        jitter, period, clock = self._jitter, self._period, self._clock
-        draws: list[float] = []
-        while not self.crashed:
-            if self._paused:
-                self._resume = env.event()
-                yield self._resume
-                continue
-            self._tick()
-            if not draws:
-                draws = (clock.uniform(-jitter, jitter, 256) + period).tolist()[::-1]
-            yield Timeout(env, draws.pop())
+        _step(self._env, self._clock.random() * self._period, self._life_tick)
+
+    def _life_tick(self, _e: Any) -> None:
+        if self.crashed:
+            _step(self._env, 0, None)
+            return
+        if self._paused:
+            self._resume = True  # :meth:`resume_ticks` takes the next step
+            return
+        self._tick()
+        draws = self._draws
+        if not draws:
+            jitter = self._jitter
+            draws = self._draws = (
+                self._clock.uniform(-jitter, jitter, 256) + self._period
+            ).tolist()[::-1]
+        _step(self._env, draws.pop(), self._life_tick)
 
     def _tick(self) -> None:
         if self._on_changed is not None:
@@ -360,9 +416,15 @@ class RobotContext:
     def _fire(self, timer: Timer) -> None:
         if timer.cancelled or self.crashed:
             return
-        if self._timers.get(timer.name) is timer:
-            del self._timers[timer.name]
-        self._call("on_timer", self._on_timer, timer.name, timer.data)
+        name = timer.name
+        if self._timers.get(name) is timer:
+            del self._timers[name]
+        try:  # :meth:`_call`, inlined: timers are a third of a run's events
+            self._on_timer(self, name, timer.data)
+        except ProtocolError:
+            raise
+        except Exception as exc:
+            raise ProtocolError.from_handler(self.id, self._env.now, "on_timer", exc) from exc
 
     def _crash(self) -> None:
         """Crash-stop now: cancel timers, stop moving, ignore everything from here on."""

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from array import array
+from bisect import bisect_left
 from typing import NamedTuple
 
 import numpy as np
@@ -63,6 +64,31 @@ def _fold_scalar(u: float, size: float) -> float:
     return 2.0 * size - m if m > size else m
 
 
+_FEW_MOVERS = 128  # below this many movers a grid rebuild is cheaper in plain Python
+
+
+def _scan_static(
+    out: list[tuple[int, float, float, float]],
+    members: list[int],
+    x0: array,
+    y0: array,
+    x: float,
+    y: float,
+    radius: float,
+    i: int,
+) -> None:
+    """Append the robots at rest of one cell within ``radius`` of ``(x, y)`` (not ``i``)."""
+    r2 = radius * radius
+    for j in members:
+        dx = x0[j] - x
+        if dx > radius or dx < -radius:
+            continue
+        dy = y0[j] - y
+        d2 = dx * dx + dy * dy
+        if d2 <= r2 and j != i:
+            out.append((j, dx, dy, math.sqrt(d2)))
+
+
 class World:
     """Kinematics and spatial queries of ``n`` point robots in a rectangular arena.
 
@@ -102,7 +128,15 @@ class World:
         self._range = float(cell_range)
         self._slack = 0.1 * self._range
         self._cell = self._range + 2.0 * self._slack
-        self._grid: dict[int, list[int]] = {}  # movers, by cell at ``_grid_time``
+        # The movers' grid, as of ``_grid_time``: their cell keys sorted, and their ids in
+        # that order (a rebuild is then a few whole-array operations, with no Python list
+        # per cell; a query finds a row's three cells by bisection). Robots that started
+        # moving since are in ``_extra`` by the cell they started in; robots that stopped
+        # since stay listed and are skipped (they are in the static grid).
+        self._gkeys: list[int] = []
+        self._gids: list[int] = []
+        self._indexed = bytes(self.n)  # listed in ``_gids``
+        self._extra: dict[int, list[int]] = {}
         self._grid_time = -math.inf
         self._grid_speed = 0.0  # fastest speed any robot has had since the grid was built
         self._ncols = max(1, int(math.ceil(self.width / self._cell)) + 1)
@@ -119,13 +153,13 @@ class World:
         self._placed = 0  # teleports so far: they move robots without a velocity
         self._last: list[tuple[float, float, int, list[tuple[int, float, float, float]]] | None]
         self._last = [None] * self.n
-        # Robots at rest, by the cell of their exact position, and the change stamp of each
-        # cell (a robot stopped, started or was placed there): a cached static answer is
-        # good while none of its nine cells has a newer stamp.
+        # Robots at rest, by the cell of their exact position, and for each cell the newest
+        # change stamp of the nine cells around it (a robot stopped, started or was placed
+        # there): a cached static answer is good while its cell's stamp is not newer.
         self._sgrid: dict[int, list[int]] = {}
         self._scell = [0] * self.n
-        self._mcell = [0] * self.n  # a mover's cell in ``_grid``
-        self._sstamp: dict[int, int] = {}
+        self._mcell = [0] * self.n  # a mover's cell in ``_extra``
+        self._bstamp: dict[int, int] = {}
         self._stamp = 0
         self._scache: list[tuple[float, float, float, int, list] | None] = [None] * self.n
         for i in range(self.n):
@@ -138,8 +172,7 @@ class World:
         key = self._cell_key(x, y)
         self._scell[i] = key
         self._sgrid.setdefault(key, []).append(i)
-        self._stamp += 1
-        self._sstamp[key] = self._stamp
+        self._touch(key)
 
     def _static_remove(self, i: int) -> None:
         key = self._scell[i]
@@ -147,8 +180,14 @@ class World:
         cell.remove(i)
         if not cell:
             del self._sgrid[key]
-        self._stamp += 1
-        self._sstamp[key] = self._stamp
+        self._touch(key)
+
+    def _touch(self, key: int) -> None:
+        """Stamp a change of the static cell ``key`` on the nine blocks that contain it."""
+        self._stamp = stamp = self._stamp + 1
+        stamps, ncols = self._bstamp, self._ncols
+        for row in (key - ncols, key, key + ncols):
+            stamps[row - 1] = stamps[row] = stamps[row + 1] = stamp
 
     @property
     def moving(self) -> np.ndarray:
@@ -189,6 +228,11 @@ class World:
 
     def set_velocity(self, i: int, t: float, vx: float, vy: float) -> None:
         """Re-base robot ``i`` at time ``t`` and give it velocity ``(vx, vy)`` (clipped)."""
+        if vx == 0.0 and vy == 0.0 and not self._moving_b[i]:
+            # Already at rest (settled members re-assert it every poll): its position, the
+            # grids, the caches and the link graph's view of it all stay as they are; a
+            # robot at rest has no use for its time base.
+            return
         speed = math.hypot(vx, vy)
         if speed > self.max_speed:
             scale = self.max_speed / speed
@@ -226,48 +270,83 @@ class World:
 
     # -- spatial index -----------------------------------------------------------------
     def _mover_add(self, i: int, x: float, y: float) -> None:
+        """Index a robot that started moving.
+
+        One still listed from the last rebuild needs nothing: it has moved at most
+        ``_grid_speed`` times the time since, which is within the slack, so its listed
+        cell still serves.
+        """
+        if self._indexed[i]:
+            return
         key = self._cell_key(x, y)
         self._mcell[i] = key
-        self._grid.setdefault(key, []).append(i)
+        self._extra.setdefault(key, []).append(i)
 
     def _mover_remove(self, i: int) -> None:
-        """Drop a robot that stopped from the movers' grid."""
+        """Drop a robot that stopped from the movers' index (listed ones are skipped)."""
+        if self._indexed[i]:
+            return
         key = self._mcell[i]
-        cell = self._grid.get(key)
+        cell = self._extra.get(key)
         if cell is not None and i in cell:
             cell.remove(i)
             if not cell:
-                del self._grid[key]
+                del self._extra[key]
 
     def _refresh(self, t: float) -> None:
         """Rebuild the movers' grid once a mover may have left its cell's slack."""
         if self._grid_speed * (t - self._grid_time) <= self._slack:
             return
         movers = np.flatnonzero(self._moving)
-        grid: dict[int, list[int]] = {}
         speed = 0.0
-        if len(movers):
-            pos = self.positions(t, movers)
-            cols = (pos[:, 0] // self._cell).astype(np.int64)
-            rows = (pos[:, 1] // self._cell).astype(np.int64)
-            keys = rows * self._ncols + cols
-            order = np.argsort(keys, kind="stable")
-            sorted_keys = keys[order]
-            bounds = (np.flatnonzero(np.diff(sorted_keys)) + 1).tolist()
-            ids = movers[order].tolist()
-            key_list = sorted_keys.tolist()
-            mcell = self._mcell
-            for s, e in zip([0, *bounds], [*bounds, len(ids)], strict=True):
-                key = key_list[s]
-                grid[key] = members = ids[s:e]
-                for j in members:
-                    mcell[j] = key
+        keys: list[int] = []
+        ids: list[int] = []
+        if 0 < len(movers) <= _FEW_MOVERS:
+            keys, ids, speed = self._cells_of(movers.tolist(), t)
+        elif len(movers):
             vx, vy = np.frombuffer(self._vx)[movers], np.frombuffer(self._vy)[movers]
-            speed = float(np.hypot(vx, vy).max())
-        self._grid = grid
+            dt = t - np.frombuffer(self._t0)[movers]
+            w2, h2 = 2.0 * self.width, 2.0 * self.height
+            # Cells only: the reflection fold as ``size - |size - (u mod 2 size)|``, which
+            # may differ from :meth:`positions` in the last bit; the slack absorbs that.
+            x = self.width - np.abs(
+                self.width - np.mod(np.frombuffer(self._x0)[movers] + vx * dt, w2)
+            )
+            y = self.height - np.abs(
+                self.height - np.mod(np.frombuffer(self._y0)[movers] + vy * dt, h2)
+            )
+            inv = 1.0 / self._cell
+            cell_keys = (y * inv).astype(np.int64) * self._ncols + (x * inv).astype(np.int64)
+            order = np.argsort(cell_keys, kind="stable")
+            keys = cell_keys[order].tolist()
+            ids = movers[order].tolist()
+            speed = math.sqrt(float((vx * vx + vy * vy).max()))
+        self._gkeys, self._gids = keys, ids
+        self._indexed = bytes(self._moving_b)
+        self._extra = {}
         self._grid_time = t
         self._grid_speed = speed
         self.rebuilds += 1
+
+    def _cells_of(self, movers: list[int], t: float) -> tuple[list[int], list[int], float]:
+        """:meth:`_refresh`'s sorted cell keys, ids and top speed for a few movers, in plain
+        Python (numpy's per-call overhead dominates below about a hundred)."""
+        x0, y0, t0, vx, vy = self._x0, self._y0, self._t0, self._vx, self._vy
+        w, h, ncols = self.width, self.height, self._ncols
+        inv = 1.0 / self._cell
+        pairs = []
+        top = 0.0
+        for j in movers:
+            vxj, vyj = vx[j], vy[j]
+            dt = t - t0[j]
+            x = _fold_scalar(x0[j] + vxj * dt, w)
+            y = _fold_scalar(y0[j] + vyj * dt, h)
+            pairs.append((int(y * inv) * ncols + int(x * inv), j))
+            v2 = vxj * vxj + vyj * vyj
+            if v2 > top:
+                top = v2
+        pairs.sort()
+        return [p[0] for p in pairs], [p[1] for p in pairs], math.sqrt(top)
 
     def within(self, i: int, t: float, radius: float) -> list[tuple[int, float, float, float]]:
         """Robots within ``radius`` of robot ``i`` at ``t``, sorted by id.
@@ -300,92 +379,119 @@ class World:
     def _search(self, i: int, t: float, radius: float) -> list[tuple[int, float, float, float]]:
         if radius > self._range:
             raise ValueError(f"query radius {radius} exceeds the indexed range {self._range}")
-        self._refresh(t)
-        x, y = self.position(i, t)
+        if not self._grid_speed * (t - self._grid_time) <= self._slack:  # (NaN: never built)
+            self._refresh(t)
         w, h, cell = self.width, self.height, self._cell
         x0, y0, t0, vx, vy = self._x0, self._y0, self._t0, self._vx, self._vy
+        vxi, vyi = vx[i], vy[i]
+        if vxi == 0.0 and vyi == 0.0:  # :meth:`position`, inlined
+            x, y = x0[i], y0[i]
+        else:
+            dt = t - t0[i]
+            x = x0[i] + vxi * dt
+            if not 0.0 <= x <= w:
+                x = _fold_scalar(x, w)
+            y = y0[i] + vyi * dt
+            if not 0.0 <= y <= h:
+                y = _fold_scalar(y, h)
         c, r = int(x // cell), int(y // cell)
-        r2 = radius * radius
         ncols = self._ncols
-        keys = [row * ncols + col for row in (r - 1, r, r + 1) for col in (c - 1, c, c + 1)]
-        out = self._search_static(i, x, y, radius, keys)
-        grid = self._grid
-        if not grid:
-            return out
-        out = list(out)
-        n_static = len(out)
+        gkeys, gids, extra = self._gkeys, self._gids, self._extra
+        if not self._moving_b[i]:
+            out = cached = self._search_static(i, x, y, radius, r * ncols + c)
+            if not gkeys and not extra:
+                return out
+            sgrid = None
+        else:
+            # A mover's static answer is not cached: both grids are read in one pass over
+            # the rows (a sparse swarm's queries mostly find nothing but the querier).
+            out = []
+            cached = None
+            sgrid = self._sgrid or None
+        n_found = len(out)
+        r2 = radius * radius
+        moving = self._moving_b
         for row in (r - 1, r, r + 1):
-            base = row * ncols
-            for col in (c - 1, c, c + 1):
-                members = grid.get(base + col)
-                if members is None:
+            first = row * ncols + c - 1  # the row's three cells are consecutive keys
+            if sgrid is not None:
+                for key in (first, first + 1, first + 2):
+                    members = sgrid.get(key)
+                    if members is not None:
+                        _scan_static(out, members, x0, y0, x, y, radius, i)
+            lo = bisect_left(gkeys, first)
+            hi = bisect_left(gkeys, first + 3, lo)
+            cand = gids[lo:hi]
+            if extra:
+                for key in (first, first + 1, first + 2):
+                    members = extra.get(key)
+                    if members is not None:
+                        cand += members
+            for j in cand:
+                if j == i or not moving[j]:
+                    continue  # myself, or stopped since the rebuild (the static grid has it)
+                dt = t - t0[j]
+                dx = x0[j] + vx[j] * dt
+                if not 0.0 <= dx <= w:
+                    dx = _fold_scalar(dx, w)
+                dx -= x
+                if dx > radius or dx < -radius:
                     continue
-                for j in members:
-                    dt = t - t0[j]
-                    dx = x0[j] + vx[j] * dt
-                    if not 0.0 <= dx <= w:
-                        dx = _fold_scalar(dx, w)
-                    dx -= x
-                    if dx > radius or dx < -radius:
-                        continue
-                    dy = y0[j] + vy[j] * dt
-                    if not 0.0 <= dy <= h:
-                        dy = _fold_scalar(dy, h)
-                    dy -= y
-                    d2 = dx * dx + dy * dy
-                    if d2 <= r2 and j != i:
-                        out.append((j, dx, dy, math.sqrt(d2)))
-        if len(out) > n_static:
+                dy = y0[j] + vy[j] * dt
+                if not 0.0 <= dy <= h:
+                    dy = _fold_scalar(dy, h)
+                dy -= y
+                d2 = dx * dx + dy * dy
+                if d2 <= r2:
+                    if out is cached:  # copied only when a mover joins the cached answer
+                        out = list(cached)
+                    out.append((j, dx, dy, math.sqrt(d2)))
+        if len(out) > n_found or (sgrid is not None and len(out) > 1):
             out.sort()
         return out
 
     def _search_static(
-        self, i: int, x: float, y: float, radius: float, keys: list[int]
+        self, i: int, x: float, y: float, radius: float, key: int
     ) -> list[tuple[int, float, float, float]]:
-        """Robots at rest within ``radius`` of ``(x, y)`` (robot ``i``), sorted by id.
+        """Robots at rest within ``radius`` of resting robot ``i`` at ``(x, y)`` in cell ``key``.
 
-        A resting robot's answer is cached with the stamp it was computed at; it stays good
-        until a robot stops, starts or is placed in one of the nine cells.  The arithmetic
-        is the moving case's with zero velocity, so the floats are the same.
+        Sorted by id.  The answer is cached with the stamp it was computed at; it stays
+        good until a robot stops, starts or is placed in one of the nine cells (the
+        returned list is shared: callers must not change it).  The arithmetic is the
+        moving case's with zero velocity, so the floats are the same.
         """
-        stamps = self._sstamp
-        resting = not self._moving_b[i]
-        if resting:
-            hit = self._scache[i]
-            if hit is not None and hit[0] == radius and hit[1] == x and hit[2] == y:
-                newest = max([stamps.get(k, 0) for k in keys])
-                if newest <= hit[3]:
-                    return hit[4]
-        grid = self._sgrid
+        hit = self._scache[i]
+        if (
+            hit is not None
+            and hit[0] == radius
+            and hit[1] == x
+            and hit[2] == y
+            and self._bstamp.get(key, 0) <= hit[3]
+        ):
+            return hit[4]
+        grid, ncols = self._sgrid, self._ncols
         x0, y0 = self._x0, self._y0
-        r2 = radius * radius
-        out = []
-        for key in keys:
-            members = grid.get(key)
-            if members is None:
-                continue
-            for j in members:
-                dx = x0[j] - x
-                if dx > radius or dx < -radius:
-                    continue
-                dy = y0[j] - y
-                d2 = dx * dx + dy * dy
-                if d2 <= r2 and j != i:
-                    out.append((j, dx, dy, math.sqrt(d2)))
+        out: list[tuple[int, float, float, float]] = []
+        for row in (key - ncols, key, key + ncols):
+            for k in (row - 1, row, row + 1):
+                members = grid.get(k)
+                if members is not None:
+                    _scan_static(out, members, x0, y0, x, y, radius, i)
         out.sort()
-        if resting:
-            self._scache[i] = (radius, x, y, self._stamp, out)
+        self._scache[i] = (radius, x, y, self._stamp, out)
         return out
 
     def walls_near(self, i: int, t: float, radius: float) -> tuple[Wall, ...]:
         """Walls within ``radius`` of robot ``i``, as inward normals and distances."""
         x, y = self.position(i, t)
+        east, north = self.width - x, self.height - y
+        if x > radius and y > radius and east > radius and north > radius:
+            return ()  # the usual answer, without building the candidates
         walls = []
         for nx, ny, d in (
             (1.0, 0.0, x),
-            (-1.0, 0.0, self.width - x),
+            (-1.0, 0.0, east),
             (0.0, 1.0, y),
-            (0.0, -1.0, self.height - y),
+            (0.0, -1.0, north),
         ):
             if d <= radius:
                 walls.append(Wall(nx, ny, d))
