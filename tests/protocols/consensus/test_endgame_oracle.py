@@ -1,0 +1,82 @@
+"""The end-game bench's oracle experiment (exact, or lagged, group sizes) measures what it says.
+
+The oracle breaks the one rule on purpose (the simulator tells the robots their exact group
+sizes); it lives in ``bench/consensus_endgame.py`` and bounds what any size estimate could
+give. These tests check that its sizes are the true ones and that a lag looks up the past.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from protocols import rules
+from protocols.consensus.protocol import ConsensusParams
+from protocols.consensus.run import run_consensus_sim
+from protocols.oracles.lockstep import legacy_rng
+from swarm_des.networks import load_network, place_network
+
+_PATH = Path(__file__).resolve().parents[3] / "bench" / "consensus_endgame.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("consensus_endgame", _PATH)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # (its dataclass looks its module up there)
+    try:
+        spec.loader.exec_module(module)
+        yield module
+    finally:
+        del sys.modules[spec.name]
+
+
+def test_truth_gives_component_sizes_now_and_lagged(bench):
+    # path 0-1-2-3: decisions 0,0,1,1 at t = 0, then robot 1 switches at t = 1
+    truth = bench.Truth(nx.path_graph(4), lag=0.5)
+    robots = [SimpleNamespace(decision=d) for d in (0, 0, 1, 1)]
+    truth.robots = robots
+    truth.changed(0.0)
+    robots[1].decision = 1
+    truth.changed(1.0)
+    d = 2
+    # without the bonus: sizes only
+    assert truth.weight(1, 1.2, d, tie_break=False) == 2.0  # as at t = 0 (lag 0.5)
+    assert truth.weight(1, 1.5, d, tie_break=False) == 3.0  # as at t = 1
+    assert truth.weight(0, 1.5, d, tie_break=False) == 1.0
+    # the tie-break bonus is that of the decision at the looked-up instant
+    assert truth.weight(1, 1.2, d, tie_break=True) == rules.tie_break_weight(2.0, 0, d)
+    assert truth.weight(1, 1.5, d, tie_break=True) == rules.tie_break_weight(3.0, 1, d)
+
+
+def test_oracle_robots_weigh_by_exact_sizes_and_never_commit_early(bench):
+    net = load_network("30-1")
+    graph = net.to_graph()
+    truth = bench.Truth(graph)
+    kind = bench.oracle_robot(truth)
+    seen: list[tuple[float, float]] = []
+
+    class Checked(kind):  # type: ignore[misc, valid-type]
+        def _weights(self, nbs):
+            got = super()._weights(nbs)
+            dec = [r.decision for r in truth.robots]
+            edges = truth.edges
+            sizes, _ = rules.group_sizes(edges, np.array(dec))
+            for j, w in zip(nbs, got, strict=True):
+                seen.append((w, rules.tie_break_weight(float(sizes[j]), dec[j], 2)))
+            return got
+
+    initial = rules.initial_preferences(legacy_rng(0), net.size, 2)
+    summary, *_ = run_consensus_sim(
+        place_network(net), ConsensusParams(decisions=2), seed=0, initial=initial,
+        robot_type=Checked,
+    )  # fmt: skip
+    assert summary["agreement"] and not summary["early_commit"]
+    assert seen and all(w == exact for w, exact in seen)
