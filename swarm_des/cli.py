@@ -55,6 +55,30 @@ def _on_sigterm(_signum: int, _frame: Any) -> None:
     raise _Terminated
 
 
+#: How long after a swallowed signal exception it is raised again (seconds).
+REDELIVER_S = 0.002
+
+
+def _redeliver_swallowed(hook_args: Any, previous: Any = sys.__unraisablehook__) -> None:
+    """``sys.unraisablehook``: a signal's exception that Python swallowed, raised again soon.
+
+    A signal's handler raises in whatever code runs at that instant; inside a weakref
+    callback or a ``__del__`` (an import's module lock, for one) Python cannot propagate
+    it, prints "Exception ignored ... Traceback" and carries on, so Ctrl-C or SIGTERM was
+    lost. SIGALRM, a moment later, raises the same exception again in the main flow.
+    Anything else goes to ``previous`` (the default hook) unchanged."""
+    kind = hook_args.exc_type
+    if kind is None or not issubclass(kind, KeyboardInterrupt | _Terminated):
+        previous(hook_args)
+        return
+
+    def again(_signum: int, _frame: Any) -> None:
+        raise kind
+
+    signal.signal(signal.SIGALRM, again)
+    signal.setitimer(signal.ITIMER_REAL, REDELIVER_S)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``swarm-des``; returns the exit code."""
     in_process = argv is not None  # the console script passes none
@@ -66,11 +90,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             installed = True
     except ValueError:
         pass  # not the main thread (called from a thread): leave signals alone
+    hook = sys.unraisablehook
+    if installed:
+        sys.unraisablehook = _redeliver_swallowed
     try:
         return _guarded_main(argv)
     finally:
-        if installed and in_process:  # from Python (tests, notebooks): leave SIGTERM as it was
+        if installed and in_process:  # from Python (tests, notebooks): leave them as they were
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            sys.unraisablehook = hook
 
 
 def _guarded_main(argv: list[str]) -> int:

@@ -177,5 +177,42 @@ def test_main_called_from_python_leaves_sigterm_as_it_was() -> None:
     from swarm_des.cli import main
 
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    hook = sys.unraisablehook
     assert main(["run", "gossip", "--robots", "6", "--seed", "1", "--quiet", "--json"]) == 0
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    assert sys.unraisablehook is hook
+
+
+class _Dying:
+    """Its ``__del__`` raises what a Ctrl-C landing there would raise."""
+
+    def __del__(self) -> None:
+        raise KeyboardInterrupt
+
+
+def test_a_signal_swallowed_in_a_del_is_raised_again_in_the_main_flow(monkeypatch) -> None:
+    # found under load: a SIGTERM that landed in an import's weakref callback was printed
+    # as "Exception ignored ... Traceback" and lost; the hook raises it again by SIGALRM
+    from swarm_des.cli import _redeliver_swallowed
+
+    monkeypatch.setattr(sys, "unraisablehook", _redeliver_swallowed)
+    previous = signal.getsignal(signal.SIGALRM)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            _Dying()  # Python swallows the exception at the __del__ ...
+            time.sleep(2.0)  # ... and it comes back here, not after the sleep
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def test_other_unraisable_exceptions_go_to_the_default_hook() -> None:
+    from types import SimpleNamespace
+
+    from swarm_des.cli import _redeliver_swallowed
+
+    seen = []
+    args = SimpleNamespace(exc_type=ValueError)
+    _redeliver_swallowed(args, previous=seen.append)
+    assert seen == [args]
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
