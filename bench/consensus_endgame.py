@@ -57,6 +57,7 @@ class Seed:
     bound_gap: float  # goal (b)'s allowance after first agreement
     msgs: int
     cpu: float
+    radius: int = -1  # hop radius of the first half-size group (oracle rows; -1: not seen)
 
 
 def network(spec: str) -> TrigridNetwork:
@@ -77,12 +78,13 @@ class Truth:
         self.robots: list[ConsensusRobot | None] = [None] * graph.number_of_nodes()
         self.lag = lag
         self.times: list[float] = []
-        self.snaps: list[tuple[np.ndarray, np.ndarray]] = []  # (sizes, decisions)
+        self.snaps: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # sizes, dec, labels
 
     def changed(self, now: float) -> None:
         """Some robot's argmax changed at ``now``: snapshot the components."""
         dec = np.array([-1 if r is None else r.decision for r in self.robots])
-        snap = (rules.group_sizes(self.edges, dec)[0], dec)
+        sizes, labels = component_labels(self.edges, dec)
+        snap = (sizes, dec, labels)
         if self.times and self.times[-1] == now:
             self.snaps[-1] = snap
         else:
@@ -93,13 +95,110 @@ class Truth:
         """Robot ``robot``'s group weight as of ``now - lag`` (its component size then,
         with the tie-break bonus of its decision then)."""
         i = max(bisect.bisect_right(self.times, now - self.lag) - 1, 0)
-        sizes, dec = self.snaps[i]
+        sizes, dec, _ = self.snaps[i]
         size = float(sizes[robot])
         return rules.tie_break_weight(size, int(dec[robot]), d) if tie_break else size
 
+    def weights(
+        self, user: int, robots: tuple[int, ...], now: float, d: int, tie_break: bool
+    ) -> list[float]:
+        """The weights robot ``user`` is given for ``robots`` at ``now`` (here the same
+        for every user: :meth:`weight`)."""
+        return [self.weight(j, now, d, tie_break) for j in robots]
+
+    def half_radius(self, hops: np.ndarray) -> int:
+        """Hop radius (in the network's metric) of the first component that held half the
+        robots: how far the end-game's group spans (-1 if none ever did)."""
+        half = len(self.robots) / 2
+        for sizes, _, labels in self.snaps:
+            big = int(sizes.argmax())
+            if sizes[big] >= half:
+                members = np.flatnonzero(labels == labels[big])
+                return int(hops[np.ix_(members, members)].max(axis=1).min())
+        return -1
+
+
+def component_labels(edges: np.ndarray, dec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Same-decision component size and label of every robot (as
+    :func:`protocols.rules.group_sizes`, which gives the sizes only)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(dec)
+    e = edges[dec[edges[:, 0]] == dec[edges[:, 1]]] if len(edges) else edges
+    mat = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, labels = connected_components(mat, directed=False)
+    return np.bincount(labels)[labels], labels
+
+
+def hop_matrix(graph: nx.Graph) -> np.ndarray:
+    """All-pairs hop distances of a connected graph whose nodes are ``0..n-1``."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    n = graph.number_of_nodes()
+    e = np.array(sorted(graph.edges), dtype=np.int64).reshape(-1, 2)
+    mat = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    hops = shortest_path(mat, directed=False, unweighted=True)
+    if not np.isfinite(hops).all():
+        raise ValueError("the light-cone oracle needs a connected network")
+    return hops.astype(np.int32)
+
+
+class LightCone(Truth):
+    """The causal oracle: the most any message-based estimate could know.
+
+    News of robot k reaches robot i no sooner than ``hop(i, k) x latency``, so robot i at
+    time t is given for robot j's group the count of the robots k that were in j's
+    same-decision component at ``t - hop(i, k) x latency`` (j's own decision for the
+    tie-break bonus as at ``t - hop(i, j) x latency``). With the radio's minimum latency
+    no protocol could be fresher; with its mean, a typical relay.
+    """
+
+    def __init__(self, graph: nx.Graph, latency: float, hops: np.ndarray | None = None) -> None:
+        super().__init__(graph)
+        self.latency = latency
+        self.hops = hop_matrix(graph) if hops is None else hops
+        n = len(self.robots)
+        self._delays = np.arange(int(self.hops.max()) + 1) * latency  # by hop distance
+        # snapshots as rows of growable arrays, so that a robot's view is one fancy index
+        self._t = np.empty(64)
+        self._lab = np.empty((64, n), dtype=np.int32)
+        self._dec = np.empty((64, n), dtype=np.int32)
+        self._cols = np.arange(n)
+
+    def changed(self, now: float) -> None:
+        """Snapshot the components (also into the arrays the views index)."""
+        super().changed(now)
+        m = len(self.times)
+        if m > len(self._t):  # double (the rows past m are never read)
+            self._t, self._lab, self._dec = (
+                np.concatenate([a, np.empty_like(a)]) for a in (self._t, self._lab, self._dec)
+            )
+        _, dec, labels = self.snaps[-1]
+        self._t[m - 1], self._lab[m - 1], self._dec[m - 1] = now, labels, dec
+
+    def weights(
+        self, user: int, robots: tuple[int, ...], now: float, d: int, tie_break: bool
+    ) -> list[float]:
+        """Causal weights robot ``user`` is given for ``robots`` at ``now``."""
+        hop = self.hops[user]
+        # the snapshot each robot k is seen in from here: one look-up per hop distance
+        by_hop = np.searchsorted(self._t[: len(self.times)], now - self._delays, side="right")
+        snap = np.maximum(by_hop - 1, 0)[hop]
+        seen = self._lab[snap, self._cols]  # k's label at k's instant
+        js = np.asarray(robots)
+        theirs = self._lab[snap[None, :], js[:, None]]  # j's label at each k's instant
+        sizes = (theirs == seen[None, :]).sum(axis=1).astype(float)
+        if not tie_break:
+            return sizes.tolist()
+        dec = self._dec[snap[js], js]
+        return [rules.tie_break_weight(s, int(x), d) for s, x in zip(sizes, dec, strict=True)]
+
 
 def oracle_robot(truth: Truth) -> type[ConsensusRobot]:
-    """A robot class whose group weights are ``truth``'s exact sizes (breaks the one rule)."""
+    """A robot class whose group weights are ``truth``'s (exact, lagged or causal sizes:
+    breaks the one rule)."""
 
     class OracleSizes(ConsensusRobot):
         _now = 0.0
@@ -119,17 +218,36 @@ def oracle_robot(truth: Truth) -> type[ConsensusRobot]:
             self._now = ctx.now  # (the weights below are only asked for inside _update)
             super()._update(ctx)
 
-        def _exact(self, j: int) -> float:
+        def _given(self, robots: tuple[int, ...]) -> list[float]:
             prm = self.params
-            return truth.weight(j, self._now, prm.decisions, prm.tie_break)
+            return truth.weights(self.me, robots, self._now, prm.decisions, prm.tie_break)
 
         def _weight(self, rep):  # type: ignore[no-untyped-def]
-            return self._exact(self.me)  # (only called for the robot's own weight below)
+            return self._given((self.me,))[0]  # (only called for the robot's own weight)
 
         def _weights(self, nbs: tuple[int, ...]) -> list[float]:
-            return [self._exact(j) for j in nbs]
+            return self._given(nbs)
 
     return OracleSizes
+
+
+@dataclass(frozen=True)
+class Mode:
+    """Where a row's group weights come from."""
+
+    label: str
+    sizes: str = "estimate"  # the protocol's; "oracle" (exact, lagged) or "causal"
+    lag: float = 0.0  # oracle: periods
+    latency: str = "min"  # causal: the radio latency's "min" or "mean"
+
+    def truth(self, graph: nx.Graph, cfg: SwarmConfig, hops: np.ndarray) -> Truth | None:
+        """The oracle that feeds the robots (None: the protocol's own estimate)."""
+        if self.sizes == "oracle":
+            return Truth(graph, self.lag * cfg.control_period)
+        if self.sizes == "causal":
+            model = parse_latency(cfg.radio.latency)
+            return LightCone(graph, model.minimum if self.latency == "min" else model.mean, hops)
+        return None
 
 
 def one_seed(
@@ -139,21 +257,22 @@ def one_seed(
     seed: int,
     senior: bool,
     extra: dict,
-    oracle: bool = False,
-    lag: float = 0.0,
+    mode: Mode = Mode("estimate"),
+    hops: np.ndarray | None = None,
 ) -> Seed:
     """Run lock-step and async on the same initial rows; measure both goals.
 
     ``extra`` overrides :class:`ConsensusParams` fields (experiments side by side);
-    ``oracle`` gives the robots exact group sizes, as they were ``lag`` periods ago
-    (see the module docstring)."""
+    ``mode`` says whose group sizes the robots weigh by (see the module docstring);
+    ``hops`` is the network's hop matrix (:func:`hop_matrix`), for the causal oracle."""
     placement = place_network(net)
     initial = rules.initial_preferences(legacy_rng(seed), net.size, d)
     lock = run_consensus(graph, d, preferences=initial).steps
     cpu = time.process_time()
     params = ConsensusParams(decisions=d, senior_leader=senior, **extra)
-    period = placement.swarm_config(awake=True).control_period
-    kind = oracle_robot(Truth(graph, lag * period)) if oracle else ConsensusRobot
+    hops = hop_matrix(graph) if hops is None and mode.sizes == "causal" else hops
+    truth = mode.truth(graph, placement.swarm_config(awake=True), hops)
+    kind = ConsensusRobot if truth is None else oracle_robot(truth)
     summary, sim, _, _ = run_consensus_sim(
         placement, params, seed=seed, initial=initial, robot_type=kind
     )
@@ -174,6 +293,7 @@ def one_seed(
         bound_gap=3 * ecc * latency + 1,
         msgs=summary["messages_sent"],
         cpu=cpu,
+        radius=-1 if truth is None or hops is None else truth.half_radius(hops),
     )
 
 
@@ -191,7 +311,8 @@ def row(runs: list[Seed]) -> str:
         f"{lock:>7.1f} {first:>7.1f} {ok_a:>3} | {med(r.commit for r in runs):>7.1f} "
         f"{max(r.commit for r in runs):>7.1f} {gap:>6.1f} {allow:>6.2f} {ok_b:>3} "
         f"{per_seed_b:>2}/{len(runs):<2} | {med(r.msgs for r in runs):>8.0f} "
-        f"{med(r.cpu for r in runs):>6.2f} {max(r.cpu for r in runs):>6.2f}"
+        f"{med(r.cpu for r in runs):>6.2f} {max(r.cpu for r in runs):>6.2f} "
+        f"{med(r.radius for r in runs):>4.1f}"
     )
 
 
@@ -204,13 +325,20 @@ def main() -> None:
     ap.add_argument(
         "--sizes",
         default="estimate",
-        help="estimate (the protocol), oracle (exact sizes: breaks the one rule) or both",
+        help="comma-separated: estimate (the protocol), oracle (exact sizes) or causal "
+        "(light-cone sizes); oracle and causal break the one rule",
     )
     ap.add_argument(
         "--oracle-lag",
         default="0",
         help="with --sizes oracle: the exact sizes as they were this many periods ago "
         "(comma-separated: one row each)",
+    )
+    ap.add_argument(
+        "--causal-latency",
+        default="min,mean",
+        help="with --sizes causal: news travels one hop per this radio latency, min or "
+        "mean (comma-separated: one row each)",
     )
     ap.add_argument(
         "--set",
@@ -221,52 +349,59 @@ def main() -> None:
     )
     args = ap.parse_args()
     extra = dict(_override(item) for item in args.set)
+    modes = _size_modes(args.sizes, args.oracle_lag, args.causal_latency)
     head = (
-        f"{'net':>10} {'d':>3} {'leader':>9} {'sizes':>8} | "
+        f"{'net':>10} {'d':>3} {'leader':>9} {'sizes':>11} | "
         f"{'lock it':>7} {'first':>7} {'(a)':>3} | "
         f"{'commit':>7} {'max':>7} {'gap':>6} {'allow':>6} {'(b)':>3} {'seeds':>5} | "
-        f"{'msgs':>8} {'cpu':>6} {'max':>6}"
+        f"{'msgs':>8} {'cpu':>6} {'max':>6} {'r1/2':>4}"
     )
     print(f"load average at start: {os.getloadavg()[0]:.2f}; medians of {args.seeds} seeds;")
     print("periods of 50 ms; gap = median(commit - first); allow = 3 ecc latency + 1;")
-    print("seeds = how many seeds met (b) one by one; cpu = seconds per async run")
+    print("seeds = how many seeds met (b) one by one; cpu = seconds per async run;")
+    print("r1/2 = hop radius of the first half-size group (oracle rows only)")
     print(head)
     print("-" * len(head))
     for spec in args.networks.split(","):
         net = network(spec)
         graph = net.to_graph()
+        hops = hop_matrix(graph)
+        print(
+            f"{spec}: {net.size} robots, hop diameter {hops.max()}, radius "
+            f"{hops.max(axis=1).min()}, mean hop distance {hops.mean():.2f}",
+            flush=True,
+        )
         for d in (int(x) for x in args.d.split(",")):
             for leader in args.leader.split(","):
-                for sizes, lag in _size_modes(args.sizes, args.oracle_lag):
+                for mode in modes:
                     runs = [
-                        one_seed(
-                            net,
-                            graph,
-                            d,
-                            seed,
-                            leader == "senior",
-                            extra,
-                            sizes != "estimate",
-                            lag,
-                        )
+                        one_seed(net, graph, d, seed, leader == "senior", extra, mode, hops)
                         for seed in range(args.seeds)
                     ]
-                    print(f"{spec:>10} {d:>3} {leader:>9} {sizes:>8} | {row(runs)}", flush=True)
+                    print(
+                        f"{spec:>10} {d:>3} {leader:>9} {mode.label:>11} | {row(runs)}",
+                        flush=True,
+                    )
 
 
-def _size_modes(sizes: str, lags: str) -> list[tuple[str, float]]:
-    """The rows' size modes: ``("estimate", 0)`` and ``("oracle", 0)`` or, with lags,
-    ``("lag2", 2.0)`` and so on (the label names the lag in periods)."""
-    modes: list[tuple[str, float]] = []
-    for mode in sizes.split(","):
-        if mode == "estimate":
-            modes.append(("estimate", 0.0))
-        elif mode == "oracle":
+def _size_modes(sizes: str, lags: str, latencies: str) -> list[Mode]:
+    """The rows' size modes: ``estimate``; ``oracle`` or, with lags, ``lag2`` and so on
+    (the label names the lag in periods); ``causal-min`` and ``causal-mean``."""
+    modes: list[Mode] = []
+    for kind in sizes.split(","):
+        if kind == "estimate":
+            modes.append(Mode("estimate"))
+        elif kind == "oracle":
             for text in lags.split(","):
                 lag = float(text)
-                modes.append(("oracle" if lag == 0 else f"lag{lag:g}", lag))
+                modes.append(Mode("oracle" if lag == 0 else f"lag{lag:g}", "oracle", lag))
+        elif kind == "causal":
+            for name in latencies.split(","):
+                if name not in ("min", "mean"):
+                    raise SystemExit(f"--causal-latency: min or mean, got {name!r}")
+                modes.append(Mode(f"causal-{name}", "causal", latency=name))
         else:
-            raise SystemExit(f"--sizes: estimate or oracle, got {mode!r}")
+            raise SystemExit(f"--sizes: estimate, oracle or causal, got {kind!r}")
     return modes
 
 

@@ -7,6 +7,7 @@ give. These tests check that its sizes are the true ones and that a lag looks up
 
 from __future__ import annotations
 
+import bisect
 import importlib.util
 import sys
 from pathlib import Path
@@ -80,3 +81,77 @@ def test_oracle_robots_weigh_by_exact_sizes_and_never_commit_early(bench):
     )  # fmt: skip
     assert summary["agreement"] and not summary["early_commit"]
     assert seen and all(w == exact for w, exact in seen)
+
+
+def _brute_causal(graph, times, decisions, user, j, now, latency, d):
+    """Robot ``user``'s causal weight for ``j``: count robot by robot, each in the
+    snapshot of its own instant ``now - hop(user, k) latency``, components by networkx."""
+
+    def snapshot(t):
+        i = max(bisect.bisect_right(times, t) - 1, 0)
+        return decisions[i]
+
+    def component(dec, node):
+        same = graph.edge_subgraph([(a, b) for a, b in graph.edges if dec[a] == dec[b]])
+        return nx.node_connected_component(same, node) if node in same else {node}
+
+    hop = nx.single_source_shortest_path_length(graph, user)
+    count = sum(k in component(snapshot(now - hop[k] * latency), j) for k in graph)
+    return rules.tie_break_weight(float(count), snapshot(now - hop[j] * latency)[j], d)
+
+
+def test_light_cone_counts_each_robot_as_it_was_hops_ago(bench):
+    graph = nx.connected_watts_strogatz_graph(14, 4, 0.3, seed=3)
+    latency, d = 0.01, 2
+    cone = bench.LightCone(graph, latency)
+    rng = np.random.default_rng(5)
+    robots = [SimpleNamespace(decision=int(x)) for x in rng.integers(0, d, 14)]
+    cone.robots = robots
+    times, decisions = [], []
+    for step in range(100):  # (past the arrays' first 64 rows: they must grow)
+        robots[int(rng.integers(14))].decision = int(rng.integers(d))
+        t = step * 0.004
+        cone.changed(t)
+        times.append(t)
+        decisions.append([r.decision for r in robots])
+    for user in range(14):
+        js = (user, *graph.neighbors(user))
+        for now in (0.0, 0.013, 0.2, 0.37, 0.5):
+            got = cone.weights(user, js, now, d, tie_break=True)
+            want = [_brute_causal(graph, times, decisions, user, j, now, latency, d) for j in js]
+            assert got == pytest.approx(want)
+    # zero latency is the exact oracle; a latency past the whole run sees the first snapshot
+    exact = bench.LightCone(graph, 0.0)
+    exact.robots = robots
+    exact.changed(1.0)
+    sizes, _ = rules.group_sizes(exact.edges, np.array([r.decision for r in robots]))
+    assert exact.weights(0, tuple(range(14)), 1.0, d, False) == sizes.tolist()
+
+
+def test_causal_robots_weigh_by_light_cone_sizes(bench):
+    net = load_network("30-1")
+    graph = net.to_graph()
+    latency = 0.005
+    cone = bench.LightCone(graph, latency)
+    kind = bench.oracle_robot(cone)
+    seen: list[tuple[list[float], list[float]]] = []
+
+    class Checked(kind):  # type: ignore[misc, valid-type]
+        def _weights(self, nbs):
+            got = super()._weights(nbs)
+            if len(seen) < 40:  # (the brute force is slow; a sample suffices)
+                snaps = [dec.tolist() for _, dec, _ in cone.snaps]
+                want = [
+                    _brute_causal(graph, cone.times, snaps, self.me, j, self._now, latency, 2)
+                    for j in nbs
+                ]
+                seen.append((got, want))
+            return got
+
+    initial = rules.initial_preferences(legacy_rng(1), net.size, 2)
+    summary, *_ = run_consensus_sim(
+        place_network(net), ConsensusParams(decisions=2), seed=1, initial=initial,
+        robot_type=Checked,
+    )  # fmt: skip
+    assert summary["agreement"] and not summary["early_commit"]
+    assert len(seen) == 40 and all(got == pytest.approx(want) for got, want in seen)
