@@ -18,12 +18,21 @@ same seeds and the same machine load. Networks are shipped names (``30-1``) or
 group-size weights are the exact same-decision component sizes the simulator sees at that
 instant (everything else, the leader trees and the waves included, is unchanged). It bounds
 what any group-size estimate could give: if first agreement misses goal (a) even with
-exact sizes, faster size reports alone cannot meet it.
+exact sizes, faster size reports alone cannot meet it. ``--oracle-lag P`` gives the
+sizes as they were P periods ago.
+
+``--sizes causal`` (also breaking the one rule) is the light-cone oracle: robot i is told,
+for robot j's group, how many robots k were in it ``hop(i, k) x L`` ago, the freshest news
+of k that messages could bring (:class:`LightCone`). ``--causal-latency min`` takes L as
+the radio's minimum latency (no protocol could be fresher), ``mean`` its mean latency, and
+``flood`` the arrival times of news that every robot re-broadcasts the instant it hears it
+(:func:`flood_delays`); a number is L in seconds.
 
 Usage::
 
     python bench/consensus_endgame.py [--seeds 10] [--networks 30-1,100-1,500-1,gen:300:7]
-        [--d 2,10,30] [--leader lowest-id,senior] [--sizes estimate,oracle]
+        [--d 2,10,30] [--leader lowest-id,senior] [--sizes estimate,oracle,causal]
+        [--oracle-lag 0,1,2] [--causal-latency min,mean,flood]
 """
 
 from __future__ import annotations
@@ -33,7 +42,7 @@ import bisect
 import os
 import statistics
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import networkx as nx
 import numpy as np
@@ -152,13 +161,22 @@ class LightCone(Truth):
     time t is given for robot j's group the count of the robots k that were in j's
     same-decision component at ``t - hop(i, k) x latency`` (j's own decision for the
     tie-break bonus as at ``t - hop(i, j) x latency``). With the radio's minimum latency
-    no protocol could be fresher; with its mean, a typical relay.
+    no protocol could be fresher; with its mean, a typical relay. ``delays`` (seconds,
+    ``delays[i, k]``), when given, replaces ``hop(i, k) x latency``: :func:`flood_delays`
+    gives the arrival times of an instant flood.
     """
 
-    def __init__(self, graph: nx.Graph, latency: float, hops: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        graph: nx.Graph,
+        latency: float,
+        hops: np.ndarray | None = None,
+        delays: np.ndarray | None = None,
+    ) -> None:
         super().__init__(graph)
         self.latency = latency
         self.hops = hop_matrix(graph) if hops is None else hops
+        self.delays = delays
         n = len(self.robots)
         self._delays = np.arange(int(self.hops.max()) + 1) * latency  # by hop distance
         # snapshots as rows of growable arrays, so that a robot's view is one fancy index
@@ -182,10 +200,13 @@ class LightCone(Truth):
         self, user: int, robots: tuple[int, ...], now: float, d: int, tie_break: bool
     ) -> list[float]:
         """Causal weights robot ``user`` is given for ``robots`` at ``now``."""
-        hop = self.hops[user]
-        # the snapshot each robot k is seen in from here: one look-up per hop distance
-        by_hop = np.searchsorted(self._t[: len(self.times)], now - self._delays, side="right")
-        snap = np.maximum(by_hop - 1, 0)[hop]
+        times = self._t[: len(self.times)]
+        if self.delays is None:
+            # the snapshot each robot k is seen in from here: one look-up per hop distance
+            by_hop = np.searchsorted(times, now - self._delays, side="right")
+            snap = np.maximum(by_hop - 1, 0)[self.hops[user]]
+        else:
+            snap = np.maximum(np.searchsorted(times, now - self.delays[user], side="right") - 1, 0)
         seen = self._lab[snap, self._cols]  # k's label at k's instant
         js = np.asarray(robots)
         theirs = self._lab[snap[None, :], js[:, None]]  # j's label at each k's instant
@@ -194,6 +215,29 @@ class LightCone(Truth):
             return sizes.tolist()
         dec = self._dec[snap[js], js]
         return [rules.tie_break_weight(s, int(x), d) for s, x in zip(sizes, dec, strict=True)]
+
+
+def flood_delays(graph: nx.Graph, latency: str, seed: int, draws: int = 4) -> np.ndarray:
+    """Mean arrival times (seconds) of news flooded at once by every robot that hears it.
+
+    Every copy of a broadcast draws its own latency, so news of robot k reaches robot i
+    along the fastest path of that flood: the shortest path with one latency drawn per
+    directed link. ``delays[i, k]`` is its mean over ``draws`` floods (seeded by ``seed``).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    n = graph.number_of_nodes()
+    e = np.array(sorted(graph.edges), dtype=np.int64).reshape(-1, 2)
+    e = np.concatenate([e, e[:, ::-1]])
+    model, rng = parse_latency(latency), np.random.default_rng(seed)
+    total = np.zeros((n, n))
+    for _ in range(draws):
+        w = np.asarray(model.sample(rng, len(e)), dtype=float)
+        mat = coo_matrix((w, (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+        # (from k to i: row k of the directed distances, so transpose into delays[i, k])
+        total += shortest_path(mat, directed=True).T
+    return total / draws
 
 
 def oracle_robot(truth: Truth) -> type[ConsensusRobot]:
@@ -238,7 +282,8 @@ class Mode:
     label: str
     sizes: str = "estimate"  # the protocol's; "oracle" (exact, lagged) or "causal"
     lag: float = 0.0  # oracle: periods
-    latency: str = "min"  # causal: the radio latency's "min" or "mean"
+    latency: str = "min"  # causal: the radio latency's "min" or "mean", "flood", or seconds
+    seed: int = 0  # causal flood: its latency draws
 
     def truth(self, graph: nx.Graph, cfg: SwarmConfig, hops: np.ndarray) -> Truth | None:
         """The oracle that feeds the robots (None: the protocol's own estimate)."""
@@ -246,7 +291,12 @@ class Mode:
             return Truth(graph, self.lag * cfg.control_period)
         if self.sizes == "causal":
             model = parse_latency(cfg.radio.latency)
-            return LightCone(graph, model.minimum if self.latency == "min" else model.mean, hops)
+            if self.latency == "flood":
+                flood = flood_delays(graph, cfg.radio.latency, self.seed)
+                return LightCone(graph, model.mean, hops, flood)
+            named = {"min": model.minimum, "mean": model.mean}
+            latency = named[self.latency] if self.latency in named else float(self.latency)
+            return LightCone(graph, latency, hops)
         return None
 
 
@@ -271,7 +321,7 @@ def one_seed(
     cpu = time.process_time()
     params = ConsensusParams(decisions=d, senior_leader=senior, **extra)
     hops = hop_matrix(graph) if hops is None and mode.sizes == "causal" else hops
-    truth = mode.truth(graph, placement.swarm_config(awake=True), hops)
+    truth = replace(mode, seed=seed).truth(graph, placement.swarm_config(awake=True), hops)
     kind = ConsensusRobot if truth is None else oracle_robot(truth)
     summary, sim, _, _ = run_consensus_sim(
         placement, params, seed=seed, initial=initial, robot_type=kind
@@ -337,8 +387,9 @@ def main() -> None:
     ap.add_argument(
         "--causal-latency",
         default="min,mean",
-        help="with --sizes causal: news travels one hop per this radio latency, min or "
-        "mean (comma-separated: one row each)",
+        help="with --sizes causal: news travels one hop per the radio's min or mean "
+        "latency, or per this many seconds, or as an instant flood, flood "
+        "(comma-separated: one row each)",
     )
     ap.add_argument(
         "--set",
@@ -397,12 +448,20 @@ def _size_modes(sizes: str, lags: str, latencies: str) -> list[Mode]:
                 modes.append(Mode("oracle" if lag == 0 else f"lag{lag:g}", "oracle", lag))
         elif kind == "causal":
             for name in latencies.split(","):
-                if name not in ("min", "mean"):
-                    raise SystemExit(f"--causal-latency: min or mean, got {name!r}")
-                modes.append(Mode(f"causal-{name}", "causal", latency=name))
+                modes.append(Mode(f"causal-{_latency_label(name)}", "causal", latency=name))
         else:
             raise SystemExit(f"--sizes: estimate, oracle or causal, got {kind!r}")
     return modes
+
+
+def _latency_label(name: str) -> str:
+    """``min``, ``mean`` and ``flood`` as they are; seconds as milliseconds (``7.5ms``)."""
+    if name in ("min", "mean", "flood"):
+        return name
+    try:
+        return f"{float(name) * 1000:g}ms"
+    except ValueError:
+        raise SystemExit(f"--causal-latency: min, mean, flood or seconds, got {name!r}") from None
 
 
 def _override(item: str) -> tuple[str, object]:

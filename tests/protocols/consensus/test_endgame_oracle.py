@@ -107,11 +107,14 @@ def test_light_cone_counts_each_robot_as_it_was_hops_ago(bench):
     rng = np.random.default_rng(5)
     robots = [SimpleNamespace(decision=int(x)) for x in rng.integers(0, d, 14)]
     cone.robots = robots
+    flat = bench.LightCone(graph, latency, delays=bench.hop_matrix(graph) * latency)
+    flat.robots = robots
     times, decisions = [], []
     for step in range(100):  # (past the arrays' first 64 rows: they must grow)
         robots[int(rng.integers(14))].decision = int(rng.integers(d))
         t = step * 0.004
         cone.changed(t)
+        flat.changed(t)
         times.append(t)
         decisions.append([r.decision for r in robots])
     for user in range(14):
@@ -120,6 +123,8 @@ def test_light_cone_counts_each_robot_as_it_was_hops_ago(bench):
             got = cone.weights(user, js, now, d, tie_break=True)
             want = [_brute_causal(graph, times, decisions, user, j, now, latency, d) for j in js]
             assert got == pytest.approx(want)
+            # the same light cone given as a delay matrix (as the flood's) looks the same
+            assert flat.weights(user, js, now, d, tie_break=True) == got
     # zero latency is the exact oracle; a latency past the whole run sees the first snapshot
     exact = bench.LightCone(graph, 0.0)
     exact.robots = robots
@@ -155,3 +160,15 @@ def test_causal_robots_weigh_by_light_cone_sizes(bench):
     )  # fmt: skip
     assert summary["agreement"] and not summary["early_commit"]
     assert len(seen) == 40 and all(got == pytest.approx(want) for got, want in seen)
+
+
+def test_flood_delays_are_fastest_paths_within_the_latency_bounds(bench):
+    graph = nx.connected_watts_strogatz_graph(20, 4, 0.3, seed=2)
+    hops = bench.hop_matrix(graph)
+    const = bench.flood_delays(graph, "const:0.01", seed=0)
+    assert const == pytest.approx(hops * 0.01)
+    flood = bench.flood_delays(graph, "uniform:0.005,0.02", seed=0)
+    assert np.all(flood >= hops * 0.005 - 1e-12) and np.all(flood <= hops * 0.02 + 1e-12)
+    # many paths: the fastest beats the mean latency per hop on far pairs
+    far = hops >= 3
+    assert (flood[far] / hops[far]).mean() < 0.0125
