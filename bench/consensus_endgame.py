@@ -83,7 +83,7 @@ class Truth:
     sizes as they were ``lag`` seconds ago can be looked up too."""
 
     def __init__(self, graph: nx.Graph, lag: float = 0.0) -> None:
-        self.edges = np.array(sorted(graph.edges), dtype=np.int64).reshape(-1, 2)
+        self.edges = edge_array(graph)
         self.robots: list[ConsensusRobot | None] = [None] * graph.number_of_nodes()
         self.lag = lag
         self.times: list[float] = []
@@ -127,6 +127,11 @@ class Truth:
         return -1
 
 
+def edge_array(graph: nx.Graph) -> np.ndarray:
+    """The graph's links as an ``(E, 2)`` array, in sorted order (runs are reproducible)."""
+    return np.array(sorted(graph.edges), dtype=np.int64).reshape(-1, 2)
+
+
 def component_labels(edges: np.ndarray, dec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Same-decision component size and label of every robot (as
     :func:`protocols.rules.group_sizes`, which gives the sizes only)."""
@@ -146,7 +151,7 @@ def hop_matrix(graph: nx.Graph) -> np.ndarray:
     from scipy.sparse.csgraph import shortest_path
 
     n = graph.number_of_nodes()
-    e = np.array(sorted(graph.edges), dtype=np.int64).reshape(-1, 2)
+    e = edge_array(graph)
     mat = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
     hops = shortest_path(mat, directed=False, unweighted=True)
     if not np.isfinite(hops).all():
@@ -228,7 +233,7 @@ def flood_delays(graph: nx.Graph, latency: str, seed: int, draws: int = 4) -> np
     from scipy.sparse.csgraph import shortest_path
 
     n = graph.number_of_nodes()
-    e = np.array(sorted(graph.edges), dtype=np.int64).reshape(-1, 2)
+    e = edge_array(graph)
     e = np.concatenate([e, e[:, ::-1]])
     model, rng = parse_latency(latency), np.random.default_rng(seed)
     total = np.zeros((n, n))
@@ -392,6 +397,11 @@ def main() -> None:
         "(comma-separated: one row each)",
     )
     ap.add_argument(
+        "--per-seed",
+        action="store_true",
+        help="also print every seed's first agreement (periods) under its row",
+    )
+    ap.add_argument(
         "--set",
         action="append",
         default=[],
@@ -402,7 +412,7 @@ def main() -> None:
     extra = dict(_override(item) for item in args.set)
     modes = _size_modes(args.sizes, args.oracle_lag, args.causal_latency)
     head = (
-        f"{'net':>10} {'d':>3} {'leader':>9} {'sizes':>11} | "
+        f"{'net':>10} {'d':>3} {'leader':>9} {'sizes':>12} | "
         f"{'lock it':>7} {'first':>7} {'(a)':>3} | "
         f"{'commit':>7} {'max':>7} {'gap':>6} {'allow':>6} {'(b)':>3} {'seeds':>5} | "
         f"{'msgs':>8} {'cpu':>6} {'max':>6} {'r1/2':>4}"
@@ -430,9 +440,18 @@ def main() -> None:
                         for seed in range(args.seeds)
                     ]
                     print(
-                        f"{spec:>10} {d:>3} {leader:>9} {mode.label:>11} | {row(runs)}",
+                        f"{spec:>10} {d:>3} {leader:>9} {mode.label:>12} | {row(runs)}",
                         flush=True,
                     )
+                    if args.per_seed:
+                        _print_seeds(runs, lock=mode is modes[0])
+
+
+def _print_seeds(runs: list[Seed], lock: bool) -> None:
+    """Every seed's first agreement (periods), and with ``lock`` its lock-step iterations."""
+    if lock:
+        print(f"{'':>10} lock-step by seed: {' '.join(str(r.lock) for r in runs)}")
+    print(f"{'':>10} first by seed: {' '.join(f'{r.first:.1f}' for r in runs)}", flush=True)
 
 
 def _size_modes(sizes: str, lags: str, latencies: str) -> list[Mode]:

@@ -39,6 +39,16 @@ def bench():
         del sys.modules[spec.name]
 
 
+def _agree_on(net, kind, seed: int) -> None:
+    """Run robots of class ``kind`` at d = 2 on ``net``: they agree, never early."""
+    initial = rules.initial_preferences(legacy_rng(seed), net.size, 2)
+    summary, *_ = run_consensus_sim(
+        place_network(net), ConsensusParams(decisions=2), seed=seed, initial=initial,
+        robot_type=kind,
+    )  # fmt: skip
+    assert summary["agreement"] and not summary["early_commit"]
+
+
 def test_truth_gives_component_sizes_now_and_lagged(bench):
     # path 0-1-2-3: decisions 0,0,1,1 at t = 0, then robot 1 switches at t = 1
     truth = bench.Truth(nx.path_graph(4), lag=0.5)
@@ -74,12 +84,7 @@ def test_oracle_robots_weigh_by_exact_sizes_and_never_commit_early(bench):
                 seen.append((w, rules.tie_break_weight(float(sizes[j]), dec[j], 2)))
             return got
 
-    initial = rules.initial_preferences(legacy_rng(0), net.size, 2)
-    summary, *_ = run_consensus_sim(
-        place_network(net), ConsensusParams(decisions=2), seed=0, initial=initial,
-        robot_type=Checked,
-    )  # fmt: skip
-    assert summary["agreement"] and not summary["early_commit"]
+    _agree_on(net, Checked, seed=0)
     assert seen and all(w == exact for w, exact in seen)
 
 
@@ -153,12 +158,7 @@ def test_causal_robots_weigh_by_light_cone_sizes(bench):
                 seen.append((got, want))
             return got
 
-    initial = rules.initial_preferences(legacy_rng(1), net.size, 2)
-    summary, *_ = run_consensus_sim(
-        place_network(net), ConsensusParams(decisions=2), seed=1, initial=initial,
-        robot_type=Checked,
-    )  # fmt: skip
-    assert summary["agreement"] and not summary["early_commit"]
+    _agree_on(net, Checked, seed=1)
     assert len(seen) == 40 and all(got == pytest.approx(want) for got, want in seen)
 
 
