@@ -42,6 +42,10 @@ class StallWatch:
     every : float, optional
         Look at the key at most this often (default ``after / 50``): the key reads every
         robot, and a stall is a matter of minutes, not of one control period.
+    grace : callable, optional
+        ``grace(sim)``: seconds the key may stay the same on top of ``after`` in the state
+        the run is in, for a protocol whose own time-out is longer (a stage that legitimately
+        waits that long unchanged is not stalled). Asked only once ``after`` has passed.
 
     Attributes
     ----------
@@ -51,15 +55,19 @@ class StallWatch:
         When the stall was declared (None: it was not).
     stage : str or None
         ``name(sim)`` at that time.
+    granted : float
+        The last grace asked for (0 without ``grace``).
     """
 
     key: Callable[[Any], Hashable]
     after: float
     name: Callable[[Any], str | None] | None = None
     every: float | None = None
+    grace: Callable[[Any], float] | None = None
     since: float = 0.0
     stalled_at: float | None = None
     stage: str | None = None
+    granted: float = 0.0
     _last: Any = field(default=None, repr=False)
     _started: bool = field(default=False, repr=False)
     _next: float = field(default=-math.inf, repr=False)
@@ -77,7 +85,12 @@ class StallWatch:
         if not self._started or value != self._last:
             self._started, self._last, self.since = True, value, now
             return False
-        if now - self.since >= self.after:
+        quiet = now - self.since
+        if quiet >= self.after:
+            if self.grace is not None:
+                self.granted = self.grace(sim)
+                if quiet < self.after + self.granted:
+                    return False
             self.stalled_at = now
             self.stage = self.name(sim) if self.name is not None else None
             return True
@@ -93,8 +106,11 @@ class StallWatch:
 
     def report(self) -> dict[str, Any]:
         """Summary fields: the limit, and where and when the run stalled (None: it did not)."""
-        return {
+        out = {
             "stall_limit": self.after,
             "stalled_stage": self.stage,
             "stalled_since": self.since if self.stalled_at is not None else None,
         }
+        if self.grace is not None:
+            out["stall_grace"] = self.granted  # (the last grace asked for)
+        return out

@@ -67,9 +67,10 @@ from protocols.aggregation.messages import (
     slots_upto,
 )
 from protocols.base import Context, Protocol
+from swarm_des.config import SwarmConfig
 from swarm_des.validate import check_fields
 
-__all__ = ["AggregationParams", "AggregationProtocol", "FORMATIONS"]
+__all__ = ["AggregationParams", "AggregationProtocol", "FORMATIONS", "quiet_wait"]
 
 FORMATIONS = ("network", "line", "loop")
 EXPIRED = -1  # Disband.winner of an expired group
@@ -569,12 +570,7 @@ class AggregationProtocol(HandshakeMixin, Protocol):
         group's width is estimated from its size and the spacing (a packed disc).  Every
         term is a design parameter the robot was built with or its own estimate.
         """
-        if math.isinf(self.p.quiet_factor):
-            return math.inf
-        cfg = ctx.config
-        area = cfg.arena[0] * cfg.arena[1]
-        width = 2.0 * cfg.sensing_range + self.p.spacing * math.sqrt(max(size, 1))
-        return self.p.quiet_factor * area / (cfg.speed * width)
+        return quiet_wait(self.p, ctx.config, size)
 
     def _set_polling(self, ctx: Context, delay: float) -> None:
         """Next control step of a member: the next tick (``delay == 0``) or a poll timer.
@@ -708,3 +704,14 @@ class AggregationProtocol(HandshakeMixin, Protocol):
 
     def _on_other_timer(self, ctx: Context, name: str, data: Any) -> None:
         """Formation-specific timers."""
+
+
+def quiet_wait(params: AggregationParams, config: SwarmConfig, size: int) -> float:
+    """How long a dominant group of ``size`` waits unchanged before it ends the stage
+    (see :meth:`AggregationProtocol.quiet_after`); ``inf`` with ``quiet_factor = inf``."""
+    if math.isinf(params.quiet_factor):
+        return math.inf
+    area = config.arena[0] * config.arena[1]
+    width = 2.0 * config.sensing_range + params.spacing * math.sqrt(max(size, 1))
+    return params.quiet_factor * area / (config.speed * width)
+

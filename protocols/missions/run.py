@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from protocols.aggregation.protocol import quiet_wait
 from protocols.aggregation.run import arena_side, choose_seeds
 from protocols.loop_formation.run import loop_formed
 from protocols.missions.protocol import (
@@ -93,6 +94,20 @@ class MissionWatch:
                 mark = (st.phase, st.relay.started if st.initiator else 0)
             key.append((r.index, r.started, mark))
         return tuple(key)
+
+    def grace(self, sim: Simulation) -> float:
+        """The stall detector's grace: what the stage under way may wait unchanged.
+
+        Aggregation ends on its own by the quiet-group rule only after a dominant group has
+        stayed unchanged for ``quiet_factor`` times the mean time a free robot needs to
+        find it; the last free robot's search alone can outlast the stall limit in a large
+        arena (300 robots: one robot searched for more than 300 s while 299 waited). The
+        wait is longest for the smallest dominant group, just over half the swarm."""
+        stage = self.stalled_stage(sim)
+        if stage is None or not stage.partition("@")[0].startswith("aggregate"):
+            return 0.0
+        wait = quiet_wait(self.plan.aggregation, sim.config, sim.config.robots // 2 + 1)
+        return wait if math.isfinite(wait) else 0.0
 
     def stalled_stage(self, sim: Simulation) -> str | None:
         """The earliest stage a live robot has not finished (what the stall holds up)."""
@@ -301,7 +316,7 @@ def run_mission(
         )
     sim = Simulation(config, mission_factory(plan), seed=seed, observers=observers)
     watch = MissionWatch(plan)
-    stalls = StallWatch(watch.progress, stall, watch.stalled_stage)
+    stalls = StallWatch(watch.progress, stall, watch.stalled_stage, grace=watch.grace)
     result = sim.run(until=until, stop_when=watch, progress=progress, stall=stalls)
     out = summarise(sim, plan, watch, result, mission)
     out.stall = stalls.report()

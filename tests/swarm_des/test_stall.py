@@ -52,6 +52,16 @@ def test_run_without_progress_ends_stalled_after_the_limit() -> None:
     }
 
 
+def test_a_grace_lengthens_the_limit_in_the_state_that_asks_for_it() -> None:
+    # a stage whose own time-out is longer than the limit waits that long unchanged
+    sim = _sim(quiet_at=4.0)
+    watch = StallWatch(_labels, 5.0, every=0.1, grace=lambda s: 7.0)
+    result = sim.run(until=math.inf, stall=watch)
+    assert result.stop_reason == "stalled"
+    assert watch.since + 12.0 <= result.sim_time <= watch.since + 12.0 + 0.3
+    assert watch.report()["stall_grace"] == 7.0
+
+
 def test_progressing_run_is_not_stalled() -> None:
     sim = _sim(quiet_at=math.inf)
     watch = StallWatch(_labels, 1.0)

@@ -254,3 +254,15 @@ def test_mission_repeats_its_cycle() -> None:
     assert list(out.stage_times) == list(FULL) + [f"{s}@2" for s in FULL]
     first, second = out.stage_times["reshape"], out.stage_times["aggregate@2"]
     assert first["first_detected"] <= second["start"]
+
+
+def test_aggregation_is_not_stalled_while_its_quiet_wait_may_still_run(shapes30: list) -> None:
+    # 300 robots: 299 waited in one group for the last free robot's search for more than
+    # the 300 s limit. While aggregating, the limit grows by the quiet-group wait of the
+    # smallest dominant group: with a 0.5 s limit the first 60 s do not stall
+    from protocols.aggregation.protocol import AggregationParams, quiet_wait
+
+    out = run_mission(shapes30, seed=1, until=60.0, stall=0.5)
+    assert out.result.stop_reason == "until", out.stall
+    wait = quiet_wait(AggregationParams(), mission_config(30, shapes30), 16)
+    assert out.stall["stall_grace"] == pytest.approx(wait) and wait > 100.0
