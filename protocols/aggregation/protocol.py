@@ -714,4 +714,3 @@ def quiet_wait(params: AggregationParams, config: SwarmConfig, size: int) -> flo
     area = config.arena[0] * config.arena[1]
     width = 2.0 * config.sensing_range + params.spacing * math.sqrt(max(size, 1))
     return params.quiet_factor * area / (config.speed * width)
-

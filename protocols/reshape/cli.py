@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from protocols.reshape.protocol import ReshapeParams
-from protocols.reshape.run import ReshapeOutcome, run_reshape
+from protocols.reshape.run import ReshapeOutcome, default_arena, run_reshape
 from swarm_des.errors import ConfigError
 from swarm_des.scenario import Scenario, ScenarioEnv, ScenarioRun
 from swarm_des.shapes import Shape, get_shape
@@ -71,7 +71,7 @@ class ReshapeScenario(Scenario):
             raise ConfigError(f"--robots: a loop needs >= 3 robots; got {robots}")
         shape = shape_arg(args.shape, robots, args.resample)
         params = ReshapeParams(stretch=not args.no_stretch)
-        probe = run_reshape_config(shape, params)
+        probe = default_arena(shape, params, env.seed)
         config = env.swarm_config(
             robots=robots,
             arena=probe,
@@ -97,15 +97,6 @@ class ReshapeScenario(Scenario):
                 }
             },
         )
-
-
-def run_reshape_config(shape: Shape, params: ReshapeParams) -> tuple[float, float]:
-    """The arena a reshaping run of ``shape`` uses by default."""
-    from protocols.reshape.run import _diameter, arena_for
-
-    return arena_for(
-        shape.n, _diameter(shape.scaled(params.spacing)), params.spacing * shape.n / np.pi
-    )
 
 
 def reshape_summary(out: ReshapeOutcome, shape: Shape, seed: int, robots: int) -> dict[str, Any]:

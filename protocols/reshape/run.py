@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -11,11 +12,19 @@ import numpy as np
 from protocols.reshape.protocol import ReshapeParams, ReshapeProtocol
 from protocols.rules.loop_measure import angle_errors, loop_cycle, loop_is_simple, roles_in_order
 from swarm_des.config import SwarmConfig
+from swarm_des.errors import ConfigError
 from swarm_des.shapes import Shape, random_loop
 from swarm_des.simulation import Simulation
 from swarm_des.trace import RunResult
 
-__all__ = ["ReshapeOutcome", "arena_for", "initial_loop", "run_reshape"]
+__all__ = [
+    "ReshapeOutcome",
+    "arena_for",
+    "default_arena",
+    "initial_loop",
+    "run_reshape",
+    "start_loop",
+]
 
 
 def arena_for(robots: int, *extents: float) -> tuple[float, float]:
@@ -42,14 +51,64 @@ def initial_loop(
 
     Returns the positions (indexed by robot id) and ``order``: ``order[k]`` is the robot at
     loop node k (so its role is k). Each node is jittered by up to ``jitter`` in x and y.
+    A loop that does not fit in ``arena`` is refused (:class:`ConfigError`).
     """
+    loop, order = _draw_loop(robots, spacing, rng, jitter)
+    return _centred(loop, order, arena)
+
+
+def _draw_loop(
+    robots: int, spacing: float, rng: np.random.Generator, jitter: float = 0.05
+) -> tuple[np.ndarray, list[int]]:
+    """The loop's nodes (not yet placed) and the robot at each node, drawn from ``rng``."""
     loop = random_loop(robots, rng).scaled(spacing)
     loop += rng.uniform(-jitter, jitter, loop.shape)
-    loop += np.asarray(arena) / 2.0 - (loop.min(axis=0) + loop.max(axis=0)) / 2.0
-    order = rng.permutation(robots).tolist()
+    return loop, rng.permutation(robots).tolist()
+
+
+def _extent(loop: np.ndarray) -> float:
+    """The larger side of the loop's bounding box."""
+    return float(np.max(loop.max(axis=0) - loop.min(axis=0)))
+
+
+def _centred(
+    loop: np.ndarray, order: list[int], arena: tuple[float, float]
+) -> tuple[np.ndarray, list[int]]:
+    size = loop.max(axis=0) - loop.min(axis=0)
+    if np.any(size > np.asarray(arena)):
+        raise ConfigError(
+            f"arena: the initial loop of {len(order)} robots spans {size[0]:.3f} x "
+            f"{size[1]:.3f}, larger than the arena {arena[0]:g} x {arena[1]:g}"
+        )
+    loop = loop + np.asarray(arena) / 2.0 - (loop.min(axis=0) + loop.max(axis=0)) / 2.0
     pos = np.empty_like(loop)
     pos[order] = loop
     return pos, order
+
+
+def start_loop(robots: int, spacing: float, seed: int) -> tuple[np.ndarray, list[int]]:
+    """The random initial loop of a run with root ``seed`` (nodes not yet placed)."""
+    loop, order = _start_loop(robots, spacing, seed)
+    return loop.copy(), list(order)
+
+
+@functools.lru_cache(maxsize=2)
+def _start_loop(robots: int, spacing: float, seed: int) -> tuple[np.ndarray, list[int]]:
+    # drawn once for the default arena and again for the run: a loop of 300 takes seconds
+    return _draw_loop(robots, spacing, np.random.default_rng([seed, 0x5E5A]))
+
+
+def default_arena(shape: Shape, params: ReshapeParams, seed: int) -> tuple[float, float]:
+    """The arena a reshaping run uses by default: it holds the target shape and a circle of
+    the loop's length, and grows to hold the run's random initial loop where that loop
+    would not fit (at 300 robots one spanned more than the circle's 49.7 + 3 units; runs
+    whose loop fits keep the arena, and their traces, as they were)."""
+    loop, _ = start_loop(shape.n, params.spacing, seed)
+    arena = arena_for(
+        shape.n, _diameter(shape.scaled(params.spacing)), params.spacing * shape.n / math.pi
+    )
+    extent = _extent(loop)
+    return arena if extent <= min(arena) else arena_for(shape.n, extent)
 
 
 @dataclass
@@ -121,11 +180,9 @@ def run_reshape(
     n = shape.n
     params = params or ReshapeParams()
     if config is None:
-        arena = arena_for(n, _diameter(shape.scaled(params.spacing)), params.spacing * n / math.pi)
-        config = SwarmConfig(robots=n, arena=arena, dormant=(0.0, 0.0))
-    rng = np.random.default_rng([seed, 0x5E5A])
+        config = SwarmConfig(robots=n, arena=default_arena(shape, params, seed), dormant=(0.0, 0.0))
     positions, order = (
-        start if start is not None else initial_loop(n, params.spacing, config.arena, rng)
+        start if start is not None else _centred(*start_loop(n, params.spacing, seed), config.arena)
     )
     role = [0] * n
     left, right = [0] * n, [0] * n

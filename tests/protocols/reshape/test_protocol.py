@@ -11,9 +11,17 @@ import pytest
 
 from protocols.blocks.ring import RingAck, RingRelay, RingToken
 from protocols.reshape.protocol import LoopReshaper, ReshapeParams
-from protocols.reshape.run import initial_loop, run_reshape
+from protocols.reshape.run import (
+    _centred,
+    arena_for,
+    default_arena,
+    initial_loop,
+    run_reshape,
+    start_loop,
+)
 from protocols.rules import loop_geometry as G
 from swarm_des.cli import main
+from swarm_des.errors import ConfigError
 from swarm_des.shapes import CATALOGUE, catalogue_shape, get_shape, load_shape
 from swarm_des.testing import FakeContext
 from swarm_des.world import Neighbour
@@ -180,6 +188,27 @@ def test_initial_loop_is_a_permuted_simple_loop() -> None:
     loop = pos[order]
     sides = np.hypot(*(np.roll(loop, -1, 0) - loop).T)
     assert sides.max() < 0.65 and sides.min() > 0.35
+
+
+def test_an_initial_loop_larger_than_the_arena_is_refused_by_name() -> None:
+    with pytest.raises(ConfigError, match=r"arena: the initial loop of 20 robots spans .* 3 x 3"):
+        initial_loop(20, 0.52, (3.0, 3.0), np.random.default_rng(0))
+
+
+@pytest.mark.slow
+def test_the_default_arena_grows_to_hold_a_long_initial_loop() -> None:
+    # `run reshape --robots 300 --shape airplane --seed 1` failed: its random loop spans
+    # 53.3 units, the arena sized for the shape and the loop's circle 52.656
+    shape = catalogue_shape("airplane", 300)
+    params = ReshapeParams()
+    loop, order = start_loop(300, params.spacing, 1)
+    span = float(np.max(loop.max(axis=0) - loop.min(axis=0)))
+    base = arena_for(300, params.spacing * 300 / np.pi)
+    assert span > base[0]
+    arena = default_arena(shape, params, 1)
+    assert arena[0] >= span + 3.0
+    pos, _ = _centred(loop, order, arena)
+    assert pos.min() > 0.0 and pos.max() < arena[0]
 
 
 @pytest.mark.parametrize("name", ["star", "K"])
