@@ -81,9 +81,11 @@ from protocols.rules.loop_geometry import (
     slot_offset,
     sma_feedback,
 )
+from swarm_des.config import SwarmConfig
 from swarm_des.validate import check_fields
 
 __all__ = [
+    "absent_wait",
     "InsertAck",
     "InsertNack",
     "InsertReq",
@@ -171,7 +173,13 @@ class LoopFormationParams:
     absent : float
         The founder presumes the robots its loop never counted crashed once the loop has
         not grown for this long (the longest wait between two joins was 18 s in the
-        seed-1 mission of 30 robots).
+        seed-1 mission of 30 robots), or for ``absent_factor`` times what the last robot
+        may need if that is longer (:func:`absent_wait`).
+    absent_factor : float
+        How many times the time the last robot may need to join (finding the loop, then
+        climbing round all of it) the founder waits before presuming it crashed: at 300
+        robots climbers took over 60 s round a 150-unit loop, and a founder that gave up on
+        them after 60 s closed the loop without 10 live robots.
     home_leash : float
         Free robots search around home (where they last sensed a loop robot, or where they
         were when the stage began) in out-and-back excursions, the first up to
@@ -206,6 +214,7 @@ class LoopFormationParams:
     rest_poll: float = 0.2
     silence: float = 3.0
     absent: float = 60.0
+    absent_factor: float = 2.0
     home_leash: float = 0.0
 
     def __post_init__(self) -> None:
@@ -214,6 +223,7 @@ class LoopFormationParams:
             positive=(
                 "spacing", "beacon_period", "fresh", "crowd", "retry", "rto", "count_every",
                 "wander", "poll", "lost_pair", "rest_poll", "silence", "absent",
+                "absent_factor",
             ),
             non_negative=(
                 "dead_zone", "k_lin", "k_bend", "side_margin", "grace", "wall_gain", "home_leash",
@@ -289,6 +299,7 @@ class LoopFormer:
         self._asked: dict[int, float] = {}
         self._silence = self.params.silence + self._wave_limit
         self._grown: tuple[int, float] = (0, 0.0)
+        self._absent: float | None = None  # absent_wait(), once the config is known
         #: what the ``done`` wave taught: the new role (position right of the founder) and
         #: the loop's size (N minus the robots presumed crashed)
         self.new_role = role
@@ -995,7 +1006,9 @@ class LoopFormer:
         if counted != self._grown[0]:
             self._grown = (counted, ctx.now)
             return
-        if counted.bit_count() >= self.n or ctx.now - self._grown[1] < self.params.absent:
+        if self._absent is None:
+            self._absent = absent_wait(self.params, ctx.config, self.n)
+        if counted.bit_count() >= self.n or ctx.now - self._grown[1] < self._absent:
             return
         missing = ((1 << self.n) - 1) & ~counted
         self.dead |= missing
@@ -1065,3 +1078,17 @@ class LoopFormationProtocol(StageProtocol):
 
     def _done(self, ctx: Context, left: int, right: int) -> None:
         ctx.pause_ticks()
+
+
+def absent_wait(params: LoopFormationParams, config: SwarmConfig, robots: int) -> float:
+    """How long a loop that has not grown is waited for before its founder presumes the
+    robots it never counted crashed: ``absent`` or, if longer, ``absent_factor`` times what
+    the last robot may legitimately need, finding the loop (a robot moving straight sweeps
+    a swath as wide as the loop's circle plus twice the sensing range, so it covers the
+    arena in ``area / (speed * width)``) and climbing round all of it (``length / speed``).
+    Every term is a design parameter the robots are built with."""
+    length = robots * params.spacing
+    width = 2.0 * config.sensing_range + length / math.pi
+    area = config.arena[0] * config.arena[1]
+    need = area / (config.speed * width) + length / config.speed
+    return max(params.absent, params.absent_factor * need)

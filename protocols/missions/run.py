@@ -11,6 +11,7 @@ import numpy as np
 
 from protocols.aggregation.protocol import quiet_wait
 from protocols.aggregation.run import arena_side, choose_seeds
+from protocols.loop_formation.protocol import absent_wait
 from protocols.loop_formation.run import loop_formed
 from protocols.missions.protocol import (
     FULL,
@@ -102,11 +103,16 @@ class MissionWatch:
         stayed unchanged for ``quiet_factor`` times the mean time a free robot needs to
         find it; the last free robot's search alone can outlast the stall limit in a large
         arena (300 robots: one robot searched for more than 300 s while 299 waited). The
-        wait is longest for the smallest dominant group, just over half the swarm."""
+        wait is longest for the smallest dominant group, just over half the swarm. Loop
+        formation likewise waits :func:`absent_wait` for robots that have not joined."""
         stage = self.stalled_stage(sim)
-        if stage is None or not stage.partition("@")[0].startswith("aggregate"):
+        name = "" if stage is None else stage.partition("@")[0]
+        if name.startswith("aggregate"):
+            wait = quiet_wait(self.plan.aggregation, sim.config, sim.config.robots // 2 + 1)
+        elif name == "loop":
+            wait = absent_wait(self.plan.loop, sim.config, sim.config.robots)
+        else:
             return 0.0
-        wait = quiet_wait(self.plan.aggregation, sim.config, sim.config.robots // 2 + 1)
         return wait if math.isfinite(wait) else 0.0
 
     def stalled_stage(self, sim: Simulation) -> str | None:
