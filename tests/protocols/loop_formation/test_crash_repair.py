@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from protocols.blocks.ring import RingToken
 from protocols.loop_formation.protocol import (
     InsertNack,
@@ -211,3 +213,19 @@ def test_a_right_neighbour_the_beacons_say_crashed_is_bridged_at_once() -> None:
     me.message(ctx, 13, LoopBeacon(5, 27, 19, 6, 0, dead=1 << 27))
     me.tick(ctx)
     assert me.bridging == 27 and me.set_left is None and LoopBridge(27) in ctx.broadcasts
+
+
+def test_the_founders_wait_for_absent_robots_grows_with_the_swarm() -> None:
+    # 60 s at 30 robots (the longest wait between two joins there was 18 s); at 300 robots
+    # it covers twice a search of the mission's arena plus a climb round the whole loop,
+    # which alone took climbers more than 60 s
+    from protocols.loop_formation.protocol import LoopFormationParams, absent_wait
+    from swarm_des.config import SwarmConfig
+
+    params = LoopFormationParams()
+    assert absent_wait(params, SwarmConfig(robots=30, arena=(8.668, 8.668)), 30) == 60.0
+    big = SwarmConfig(robots=300, arena=(58.154, 58.154))
+    wait = absent_wait(params, big, 300)
+    climb = 300 * params.spacing / big.speed
+    search = 58.154**2 / (big.speed * (2 * big.sensing_range + 300 * params.spacing / 3.14159265))
+    assert wait == pytest.approx(2.0 * (climb + search)) and wait > 2 * climb > 300.0

@@ -82,5 +82,7 @@ def test_a_founder_crashed_before_any_loop_exists_ends_as_a_stall(shapes, clean)
     out = crashed_run(shapes, founder, at, stall=30.0, until=math.inf)
     assert not out.completed and out.result.stop_reason == "stalled"
     assert out.stall["stalled_stage"] == "loop" and out.stall["stall_limit"] == 30.0
-    since = out.stall["stalled_since"]
-    assert since is not None and since + 30.0 <= out.result.sim_time <= since + 31.0
+    # on top of the limit, the founder's own wait for robots that never joined (60 s here)
+    since, grace = out.stall["stalled_since"], out.stall["stall_grace"]
+    assert grace == 60.0
+    assert since is not None and since + 30.0 + grace <= out.result.sim_time <= since + 31.0 + grace
