@@ -74,6 +74,7 @@ def _extent(loop: np.ndarray) -> float:
 def _centred(
     loop: np.ndarray, order: list[int], arena: tuple[float, float]
 ) -> tuple[np.ndarray, list[int]]:
+    """The loop's nodes centred in ``arena``, as positions by robot id; refused if too big."""
     size = loop.max(axis=0) - loop.min(axis=0)
     if np.any(size > np.asarray(arena)):
         raise ConfigError(
