@@ -109,17 +109,17 @@ def placements(
 
     @st.composite
     def build(draw: Any) -> Placement:
-        kind = draw(st.sampled_from(tuple(kinds)), label="kind")
+        kind = draw(st.sampled_from(tuple(kinds)))
         hi = max_size
         if max_diameter is not None and kind == "line":
             hi = min(hi, max_diameter + 1)  # a line's diameter is its length
         elif max_diameter is not None and kind == "loop":
             hi = min(hi, 2 * max_diameter + 1)
         assume(hi >= min_size)
-        size = draw(st.integers(min_size, hi), label="size")
+        size = draw(st.integers(min_size, hi))
         seed = 0
         if kind in ("trigrid", "geometric"):
-            seed = draw(st.integers(0, 2**16), label="seed")
+            seed = draw(st.integers(0, 2**16))
         pl = make_placement(kind, size, seed)
         d = nx.diameter(pl.graph) if size > 1 else 0
         assume(d >= min_diameter and (max_diameter is None or d <= max_diameter))
@@ -257,37 +257,31 @@ def fault_plans(
     def build(draw: Any) -> FaultPlan:
         crashes: list[Crash] = []
         live = nx.Graph(graph)
-        for _ in range(draw(st.integers(min_crashes, max_crashes), label="crashes")):
+        for _ in range(draw(st.integers(min_crashes, max_crashes))):
             if live.number_of_nodes() <= 1:
                 break
             cut = set() if crash_cut_vertices else set(nx.articulation_points(live))
             pool = sorted(set(live) - cut)
             if not pool:
                 break
-            victim = draw(st.sampled_from(pool), label="crashed robot")
+            victim = draw(st.sampled_from(pool))
             crashes.append(Crash(robot=victim, time=horizon - draw(later)))
             live.remove_node(victim)
         partitions = []
-        for _ in range(draw(st.integers(0, max_partitions), label="partitions")):
-            side = draw(
-                st.sets(st.integers(0, n - 1), min_size=1, max_size=max(1, n - 1)), label="cut"
-            )
+        for _ in range(draw(st.integers(0, max_partitions))):
+            side = draw(st.sets(st.integers(0, n - 1), min_size=1, max_size=max(1, n - 1)))
             start = horizon - draw(later)
-            length = shortest + draw(
-                st.floats(0.0, max(max_partition_length - shortest, 0.0)), label="length"
-            )
+            length = shortest + draw(st.floats(0.0, max(max_partition_length - shortest, 0.0)))
             partitions.append(
                 Partition(robots=tuple(sorted(side)), start=start, end=start + length)
             )
         bursts = []
-        for _ in range(draw(st.integers(0, max_bursts), label="bursts")):
+        for _ in range(draw(st.integers(0, max_bursts))):
             start = horizon - draw(later)
-            length = shortest + draw(
-                st.floats(0.0, max(max_burst_length - shortest, 0.0)), label="length"
-            )
+            length = shortest + draw(st.floats(0.0, max(max_burst_length - shortest, 0.0)))
             lo, hi = burst_loss  # shrinks towards the lightest loss
-            loss = lo + draw(st.floats(0.0, hi - lo), label="burst loss")
-            seed = draw(st.integers(0, 2**16), label="burst seed")
+            loss = lo + draw(st.floats(0.0, hi - lo))
+            seed = draw(st.integers(0, 2**16))
             bursts.append(LossBurst(start=start, end=start + length, loss=loss, seed=seed))
         return FaultPlan(tuple(crashes), tuple(partitions), tuple(bursts))
 

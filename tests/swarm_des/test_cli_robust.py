@@ -143,13 +143,16 @@ def test_folder_integrity_under_signals_at_random_moments(tmp_path, sig):
 
 
 def _python_start_up() -> float:
-    """Wall time of a bare ``python -c pass`` here: before it, no swarm-des code runs yet."""
+    """Wall time of a bare ``python -c pass`` here: before it, no swarm-des code runs yet.
+
+    The median of three: one start-up slowed by a load spike made the maximum longer than
+    a whole run, and every signal of one test then came after its run had ended."""
     times = []
     for _ in range(3):
         start = time.perf_counter()
         subprocess.run([sys.executable, "-c", "pass"], env=ENV, check=True)
         times.append(time.perf_counter() - start)
-    return max(times)
+    return sorted(times)[1]
 
 
 @pytest.mark.slow

@@ -613,12 +613,12 @@ def _cuts(draw, pl):
     from swarm_des.config import Crash, FaultConfig, Partition
 
     n = len(pl.positions)
-    start = draw(st.floats(0.0, 2.0), label="start")
-    if draw(st.booleans(), label="crash"):
-        robot = draw(st.integers(0, n - 1), label="crashed")
+    start = draw(st.floats(0.0, 2.0))
+    if draw(st.booleans()):
+        robot = draw(st.integers(0, n - 1))
         return FaultConfig(crashes=(Crash(robot=robot, time=start),))
-    centre = draw(st.integers(0, n - 1), label="centre")
-    size = draw(st.integers(1, n - 1), label="cut off")
+    centre = draw(st.integers(0, n - 1))
+    size = draw(st.integers(1, n - 1))
     side = tuple(sorted(list(nx.bfs_tree(pl.graph, centre))[:size]))
     return FaultConfig(partitions=(Partition(robots=side, start=start, end=1e6),))
 
