@@ -117,8 +117,12 @@ def _folder_is_whole_or_absent(out: Path, old_digest: str | None) -> str:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_folder_integrity_under_signals_at_random_moments(tmp_path, sig):
     rng = np.random.default_rng(int(sig))
-    base = _python_start_up()
     argv = [*CLI, "run", "gossip", "--robots", "150", "--seed", "2", "--quiet"]
+    # the moments are drawn over one whole run timed here, start-up included: a delay fixed
+    # in seconds let every signal of the test come after the run on a fast, quiet machine
+    start = time.perf_counter()
+    subprocess.run([*argv, "--out", str(tmp_path / "timed" / "run")], env=ENV, check=True)
+    whole = time.perf_counter() - start
     seen = set()
     for i in range(8):
         out = tmp_path / f"case{i}" / "run"
@@ -131,7 +135,7 @@ def test_folder_integrity_under_signals_at_random_moments(tmp_path, sig):
             [*argv, "--out", str(out), "--force"], env=ENV,
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
-        time.sleep(base + float(rng.uniform(0.0, 3.0)))  # after Python's start-up
+        time.sleep(float(rng.uniform(0.0, whole)))
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=120)
         assert "Traceback" not in err, err
