@@ -134,6 +134,7 @@ def test_folder_integrity_under_signals_at_random_moments(tmp_path, sig):
         proc = subprocess.Popen(
             [*argv, "--out", str(out), "--force"], env=ENV,
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            preexec_fn=_as_a_shell_starts_it,
         )  # fmt: skip
         time.sleep(float(rng.uniform(0.0, whole)))
         proc.send_signal(sig)
@@ -143,7 +144,17 @@ def test_folder_integrity_under_signals_at_random_moments(tmp_path, sig):
         if proc.returncode == 130:
             assert err.strip().splitlines()[-1] == "swarm-des: interrupted"
         seen.add(_folder_is_whole_or_absent(out, old))
-    assert seen - {"new"}, "no signal arrived before the end of a run; the test tested nothing"
+    state = (signal.getsignal(sig), signal.pthread_sigmask(signal.SIG_BLOCK, []))
+    assert seen - {"new"}, f"no signal acted before a run's end; the test tested nothing {state}"
+
+
+def _as_a_shell_starts_it() -> None:
+    """In the child before exec: the signals' default actions, none blocked. A child
+    inherits an ignored or blocked signal (so does a command a shell starts in the
+    background); in the whole suite, SIGINT reached no run of this test otherwise."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
 
 
 def _python_start_up() -> float:
