@@ -23,6 +23,7 @@ __all__ = [
     "default_arena",
     "initial_loop",
     "run_reshape",
+    "shape_arena",
     "start_loop",
 ]
 
@@ -66,16 +67,16 @@ def _draw_loop(
     return loop, rng.permutation(robots).tolist()
 
 
-def _extent(loop: np.ndarray) -> float:
-    """The larger side of the loop's bounding box."""
-    return float(np.max(loop.max(axis=0) - loop.min(axis=0)))
+def _span(loop: np.ndarray) -> np.ndarray:
+    """The sides (x, y) of the loop's bounding box."""
+    return loop.max(axis=0) - loop.min(axis=0)
 
 
 def _centred(
     loop: np.ndarray, order: list[int], arena: tuple[float, float]
 ) -> tuple[np.ndarray, list[int]]:
     """The loop's nodes centred in ``arena``, as positions by robot id; refused if too big."""
-    size = loop.max(axis=0) - loop.min(axis=0)
+    size = _span(loop)
     if np.any(size > np.asarray(arena)):
         raise ConfigError(
             f"arena: the initial loop of {len(order)} robots spans {size[0]:.3f} x "
@@ -105,11 +106,16 @@ def default_arena(shape: Shape, params: ReshapeParams, seed: int) -> tuple[float
     would not fit (at 300 robots one spanned more than the circle's 49.7 + 3 units; runs
     whose loop fits keep the arena, and their traces, as they were)."""
     loop, _ = start_loop(shape.n, params.spacing, seed)
-    arena = arena_for(
+    arena = shape_arena(shape, params)
+    extent = float(_span(loop).max())
+    return arena if extent <= min(arena) else arena_for(shape.n, extent)
+
+
+def shape_arena(shape: Shape, params: ReshapeParams) -> tuple[float, float]:
+    """The arena for ``shape`` and a circle of the loop's length (before any initial loop)."""
+    return arena_for(
         shape.n, _diameter(shape.scaled(params.spacing)), params.spacing * shape.n / math.pi
     )
-    extent = _extent(loop)
-    return arena if extent <= min(arena) else arena_for(shape.n, extent)
 
 
 @dataclass

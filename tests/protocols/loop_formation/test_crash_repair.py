@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from protocols.blocks.ring import RingToken
@@ -227,5 +229,5 @@ def test_the_founders_wait_for_absent_robots_grows_with_the_swarm() -> None:
     big = SwarmConfig(robots=300, arena=(58.154, 58.154))
     wait = absent_wait(params, big, 300)
     climb = 300 * params.spacing / big.speed
-    search = 58.154**2 / (big.speed * (2 * big.sensing_range + 300 * params.spacing / 3.14159265))
+    search = 58.154**2 / (big.speed * (2 * big.sensing_range + 300 * params.spacing / math.pi))
     assert wait == pytest.approx(2.0 * (climb + search)) and wait > 2 * climb > 300.0

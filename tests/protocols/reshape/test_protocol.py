@@ -13,10 +13,10 @@ from protocols.blocks.ring import RingAck, RingRelay, RingToken
 from protocols.reshape.protocol import LoopReshaper, ReshapeParams
 from protocols.reshape.run import (
     _centred,
-    arena_for,
     default_arena,
     initial_loop,
     run_reshape,
+    shape_arena,
     start_loop,
 )
 from protocols.rules import loop_geometry as G
@@ -203,8 +203,7 @@ def test_the_default_arena_grows_to_hold_a_long_initial_loop() -> None:
     params = ReshapeParams()
     loop, order = start_loop(300, params.spacing, 1)
     span = float(np.max(loop.max(axis=0) - loop.min(axis=0)))
-    base = arena_for(300, params.spacing * 300 / np.pi)
-    assert span > base[0]
+    assert span > shape_arena(shape, params)[0]  # the arena it had before
     arena = default_arena(shape, params, 1)
     assert arena[0] >= span + 3.0
     pos, _ = _centred(loop, order, arena)
