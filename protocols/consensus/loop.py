@@ -172,7 +172,7 @@ class LoopRobot(ConsensusRobot):
             return rules.loop_tie_break(w, [self._key(j) for j in nbs])
         return w
 
-    def _break_equal_sizes(self, weights: list[float], nbs: tuple[int, ...]) -> list[float]:
+    def _break_stalemate(self, weights: list[float], nbs: tuple[int, ...]) -> list[float]:
         return weights  # (equal arcs are broken in _weights, by rules.loop_tie_break)
 
     def _wave_value(self) -> int:

@@ -116,11 +116,13 @@ class ConsensusParams:
         if it speaks again. 0 = never. A partition longer than this looks like a crash.
     tie_patience : float
         A robot whose updates have disagreed with some neighbour for this long (seconds)
-        breaks exact ties between equal-size groups in its neighbourhood by weighting the
-        lowest decision's rows 1.5 times (:func:`protocols.rules.equal_size_tie_break`,
-        with ``tie_break``). The additive bonus alone is too small to move two large equal
-        groups: an 18-robot path split 9/9 stayed split for 600 s. Normal boundaries move
-        within a few periods, so the rule only acts on boundaries that are stuck.
+        takes the side of the strongest group in its neighbourhood: it averages only the
+        rows of that group's decision (:func:`protocols.rules.stalemate_weights`, with
+        ``tie_break``). The reference's weights can hold a boundary for ever: two large
+        equal groups (an 18-robot path split 9/9 stayed split for 600 s), or a small
+        clique whose rows outweigh the one row of a larger group beyond it (a 17-robot
+        part stalled in 13 of 40 lock-step runs at d = 2). Normal boundaries move within a
+        few periods, so the rule only acts on boundaries that are stuck.
     part_quiet : float
         A wave that reached no majority of N commits only if no robot in it presumed a
         neighbour crashed, or took one back, for this long (seconds): its part is cut
@@ -527,9 +529,9 @@ class ConsensusRobot(Protocol):
             weights = [own, *self._weights(nbs)]
             self._disagree_since = min(self._disagree_since, now)
             if prm.tie_break and now - self._disagree_since >= prm.tie_patience:
-                # a boundary that has not moved for so long may be a stalemate of two
-                # equal groups, which the additive bonus is too small to move
-                weights = self._break_equal_sizes(weights, nbs)
+                # a boundary that has not moved for so long may be a stalemate the
+                # reference's weights hold for ever: side with the strongest group
+                weights = self._break_stalemate(weights, nbs)
         new, sharpened = rules.consensus_update_stacked(
             stack, agree, weights, sharpen_allowed=fresh
         )
@@ -594,14 +596,15 @@ class ConsensusRobot(Protocol):
         """What a termination wave asks every robot to hold (here: the argmax)."""
         return self.decision
 
-    def _break_equal_sizes(self, weights: list[float], nbs: tuple[int, ...]) -> list[float]:
-        """Equal-size groups meeting here: the lowest decision's rows weigh more
-        (:func:`protocols.rules.equal_size_tie_break`)."""
+    def _break_stalemate(self, weights: list[float], nbs: tuple[int, ...]) -> list[float]:
+        """A stuck boundary: only the strongest group's rows count
+        (:func:`protocols.rules.stalemate_weights`); a stubborn neighbour, or a group a
+        stubborn robot leads, is the strongest, since it can never give way."""
         assert self.tree is not None
-        groups, own = self._nb_group, self.tree.report
-        sizes = [own.size, *(groups[j].size for j in nbs)]
+        groups, own, fixed = self._nb_group, self.tree.report, self._fixed
         keys = [own.decision, *(groups[j].decision for j in nbs)]
-        return rules.equal_size_tie_break(weights, sizes, keys)
+        final = [own.leader_fixed, *(j in fixed or groups[j].leader_fixed for j in nbs)]
+        return rules.stalemate_weights(weights, keys, final)
 
     def _weight(self, rep: GroupReport) -> float:
         if self.params.tie_break:

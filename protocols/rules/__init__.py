@@ -26,7 +26,6 @@ from protocols.rules.consensus import (
     dominant,
     entropy,
     equal_average,
-    equal_size_tie_break,
     force_option,
     group_sizes,
     initial_preferences,
@@ -37,6 +36,7 @@ from protocols.rules.consensus import (
     sharpening_multipliers,
     shift_left,
     shift_right,
+    stalemate_weights,
     tie_break_weight,
     weighted_average,
 )
@@ -56,10 +56,10 @@ from protocols.rules.motion import (
 
 __all__ = [
     "SHARPEN_POWER", "SHARPEN_THRESHOLD", "best_free_role", "claim_beats", "consensus_update",
-    "consensus_update_stacked", "dominant", "entropy", "equal_average", "equal_size_tie_break",
-    "force_option",
+    "consensus_update_stacked", "dominant", "entropy", "equal_average", "force_option",
     "group_sizes", "initial_preferences", "l1_spread", "loop_consistent", "loop_tie_break",
-    "sharpen", "sharpening_multipliers", "shift_left", "shift_right", "tie_break_weight",
+    "sharpen", "sharpening_multipliers", "shift_left", "shift_right", "stalemate_weights",
+    "tie_break_weight",
     "weighted_average", "dead_zone", "des_solver", "deviate_from_normal", "heading_vector",
     "orbit_heading", "reflect", "rot90ccw", "seek_velocity", "spring_sum", "turn_from_wall",
     "unit",

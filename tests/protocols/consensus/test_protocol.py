@@ -481,7 +481,7 @@ def test_hypothesis_example_an_18_robot_path_under_loss_commits():
     # found by Hypothesis in the every-robot-commits property (session 3): one lost state
     # copy (2 -> 3 at 0.092 s, copy 79) on an 18-robot path under 20 % loss led the swarm
     # into a 9/9 split that the additive tie-break never moved: nobody committed by 200 s
-    # (nor by 600 s). The stuck boundary now breaks the exact size tie (tie_patience).
+    # (nor by 600 s). A boundary stuck for tie_patience now sides with the strongest group.
     from swarm_des.testing.strategies import make_placement
 
     pl = make_placement("line", 18, 0)
@@ -507,8 +507,8 @@ def _path_gradient(n: int) -> np.ndarray:
 
 def test_a_stuck_equal_split_on_a_path_is_broken():
     # the cause of the example above, planted: on an 18-robot path the gradient 0.1..0.9
-    # stays split 9/9 with the additive bonus only (seed 1: still split at 15 s); with the
-    # equal-size tie-break of a boundary stuck for tie_patience it commits within seconds
+    # stays split 9/9 with the additive bonus only (seed 1: still split at 15 s); when a
+    # boundary stuck for tie_patience sides with the strongest group it commits in seconds
     from swarm_des.testing.strategies import make_placement
 
     pl = make_placement("line", 18, 0)
@@ -524,14 +524,72 @@ def test_a_stuck_equal_split_on_a_path_is_broken():
     assert [r.decision for r in sim.protocols] == [1] * 9 + [0] * 9
 
 
-def test_equal_size_tie_break_weights_the_lowest_decision_of_a_tie():
-    # own row first; sizes 9/9 of decisions 1 and 0 tie: the decision-0 rows weigh 1.5x
-    assert rules.equal_size_tie_break([9.4, 9.4, 9.5], [9, 9, 9], [1, 1, 0]) == [9.4, 9.4, 14.25]
-    # no two decisions share a size: unchanged; two ties at once: each one's lowest key
-    assert rules.equal_size_tie_break([3.0, 2.0, 1.0], [3, 2, 1], [2, 1, 0]) == [3.0, 2.0, 1.0]
-    got = rules.equal_size_tie_break([1.0, 1.0, 2.0, 2.0, 5.0], [1, 1, 2, 2, 5], [3, 2, 1, 4, 0])
-    assert got == [1.0, 1.5, 3.0, 2.0, 5.0]
-    assert rules.equal_size_tie_break([4.0, 4.0], [4, 4], [2, 2]) == [4.0, 4.0]  # one decision
+def test_stalemate_weights_keep_only_the_strongest_groups_rows():
+    # own row first: a 6-clique's boundary robot beside one row of an 11-robot group
+    assert rules.stalemate_weights([6.25, 11.0, 6.25, 6.25], [0, 1, 0, 0], [False] * 4) == [
+        0.0, 11.0, 0.0, 0.0,
+    ]  # fmt: skip
+    # equal sizes: the tie-break bonus in the weights orders them (the lower decision wins)
+    assert rules.stalemate_weights([9.25, 9.5], [1, 0], [False, False]) == [0.0, 9.5]
+    # exactly equal weights: the lower decision wins, whichever row comes first
+    assert rules.stalemate_weights([4.0, 4.0], [2, 1], [False, False]) == [0.0, 4.0]
+    # a final row (stubborn, or a group a stubborn robot leads) beats any size
+    assert rules.stalemate_weights([30.0, 3.0, 30.0], [0, 1, 0], [False, True, False]) == [
+        0.0, 3.0, 0.0,
+    ]  # fmt: skip
+    # one decision among the rows: nothing changes
+    assert rules.stalemate_weights([4.0, 2.0], [2, 2], [False, False]) == [4.0, 2.0]
+
+
+#: A 6-robot clique (robots 11-16) at the end of a path from an 11-robot cluster (robot 10
+#: ends the path): the part that a crash of robot 6 cut from a 22-robot geometric network
+#: Hypothesis drew in the connected-part property (CI, session 6).
+_CLIQUE_BEHIND_A_PATH = np.array(
+    [
+        [1.95, 2.45133284], [1.69, 2.00099963], [1.17, 2.00099963], [1.69, 2.90166605],
+        [1.43, 2.45133284], [1.43, 3.35199926], [0.91, 3.35199926], [0.91, 1.55066642],
+        [0.65, 3.80233247], [0.65, 1.10033321], [0.91, 4.25266568], [1.17, 4.70299889],
+        [1.43, 5.1533321], [0.91, 5.1533321], [1.17, 5.60366531], [1.69, 4.70299889],
+        [1.95, 4.25266568],
+    ]
+)  # fmt: skip
+
+
+def _clique_behind_a_path():
+    import networkx as nx
+
+    from swarm_des.networks import place_graph
+
+    g = nx.Graph()
+    pos = _CLIQUE_BEHIND_A_PATH
+    g.add_nodes_from((i, {"pos": tuple(p)}) for i, p in enumerate(pos))
+    g.add_edges_from(
+        (i, j)
+        for i in range(len(pos))
+        for j in range(i + 1, len(pos))
+        if np.hypot(*(pos[i] - pos[j])) <= 0.65
+    )
+    return place_graph(g)
+
+
+def test_a_clique_behind_a_path_does_not_hold_its_boundary():
+    # the reference's weights keep this boundary for ever (lock-step, exact sizes: 13 of 40
+    # seeds stall at d = 2): the clique prefers 0, the rest 1, and the clique's boundary
+    # robot 11 weighs three clique rows (6 each) against robot 10's one row (11). Stuck for
+    # tie_patience, it sides with the larger group and the swarm commits to 1
+    pl = _clique_behind_a_path()
+    assert pl.graph.number_of_edges() == 22 and sorted(pl.graph[11]) == [10, 12, 13, 15]
+    initial = np.array([[0.2, 0.8]] * 11 + [[0.8, 0.2]] * 6)
+    cfg = pl.swarm_config(awake=True)
+    kw = {"seed": 3, "initial": initial, "config": cfg}
+    summary, *_ = run_consensus_sim(pl, ConsensusParams(decisions=2), **kw)
+    _check(summary, 17)
+    assert summary["decision"] == 1
+    stuck, sim, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=2, tie_patience=1e9), until=15.0, stall=0, **kw
+    )
+    assert not stuck["agreement"]
+    assert {sim.protocols[i].decision for i in range(11, 17)} == {0}
 
 
 def _split_by_x(pl, count: int) -> tuple[int, ...]:
