@@ -271,6 +271,7 @@ class LoopFormer:
         self.right_role = -1
         self.members = 0
         self.key = -1
+        self._key_since = -math.inf  # when we took our current key
         self.seen: dict[int, _Seen] = {}
         self.heading = (1.0, 0.0)
         self.request: tuple[int, int, float] | None = None  # (key, right, sent at)
@@ -553,6 +554,7 @@ class LoopFormer:
         if near:
             self._touch()
             self.key = min(near, key=lambda b: b.dist).id
+            self._key_since = ctx.now
             self._set(ctx, "climbing")
             self._tick_climbing(ctx)
             return
@@ -621,9 +623,11 @@ class LoopFormer:
                 self._keep_heading(ctx)
             return
         seen = self.seen.get(self.key)
-        if seen is not None and ctx.now - seen.time >= self._silence:
+        if seen is not None and ctx.now - max(seen.time, self._key_since) >= self._silence:
             # its body is here but it has stopped beaconing (and answering): it crashed;
-            # wander again
+            # wander again. (Silent since we took it as our key: the beacon we hold may be
+            # one heard long ago, further round the loop; at 100 robots a climber that took
+            # such keys presumed one after another crashed at once and never joined.)
             ctx.record("loop_key_lost", key=self.key)
             self.key = -1
             self.request = None
@@ -656,6 +660,7 @@ class LoopFormer:
             ctx.send(self.key, InsertReq(self.role, b.right))
         elif b.right in self.seen:
             self.key = b.right  # climb on, at once
+            self._key_since = ctx.now
         else:
             return
 

@@ -178,6 +178,28 @@ def test_climber_leaves_a_key_that_stopped_beaconing() -> None:
     assert c.state == "free" and c.key == -1 and "loop_key_lost" in kinds(ctx)
 
 
+def test_climber_gives_a_key_it_heard_long_ago_the_silence_time_from_taking_it() -> None:
+    # the climber heard robot 2 beacon long ago (further round the loop); when robot 1's
+    # fresh beacon sends it on to 2, 2's last beacon it holds is older than the silence
+    # limit: presuming 2 crashed at once (as before) sent a climber of a 100-robot loop
+    # from key to key, free each time, and it never joined (loop-formation, seed 1)
+    ctx = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0), nb(2, 0.6, 0.3)))
+    c = LoopFormer(12, N)
+    c.start(ctx)
+    c.message(ctx, 2, LoopBeacon(9, 1, 3, 14, 0))  # at t = 0
+    c.state, c.key = "climbing", 1
+    ctx.now = LIMIT + 1.0
+    c.message(ctx, 1, LoopBeacon(5, 0, 2, 9, 0))
+    c.tick(ctx)
+    assert c.key == 2  # 12 is not between 5 and 9: climb on
+    ctx.now += 0.05
+    c.tick(ctx)
+    assert c.state == "climbing" and c.key == 2 and "loop_key_lost" not in kinds(ctx)
+    ctx.now += LIMIT  # silent for the whole limit since we took it: crashed
+    c.tick(ctx)
+    assert c.state == "free" and "loop_key_lost" in kinds(ctx)
+
+
 def test_free_founder_stops_asking_a_robot_that_never_answers() -> None:
     ctx = FakeContext(id=17, neighbours=(nb(4, 0.3, 0.0), nb(9, 0.6, 0.0)))
     f = LoopFormer(0, N)
