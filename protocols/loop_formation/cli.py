@@ -40,6 +40,7 @@ class LoopFormationScenario(Scenario):
             "seed": env.seed,
             "completed": out.completed,
             "loop_simple": out.simple,
+            "loop_turning": out.turning,
             "observer_formed_s": out.observer_time,
             "founder_detected_s": out.detect_time,
             "all_stopped_s": out.end_time,

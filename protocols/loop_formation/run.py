@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from protocols.loop_formation.protocol import LoopFormationParams, LoopFormationProtocol
-from protocols.rules.loop_measure import loop_cycle, loop_is_simple, roles_in_order
+from protocols.rules.loop_measure import loop_cycle, loop_is_simple, roles_in_order, turning_number
 from swarm_des.config import SwarmConfig
 from swarm_des.simulation import Simulation
 from swarm_des.trace import RunResult
@@ -41,6 +41,7 @@ class LoopFormationOutcome:
     detect_time: float | None  # the founder learnt it (counting wave back)
     end_time: float | None  # the last robot stopped
     simple: bool
+    turning: int  # how many times the loop winds round (1: can be reshaped)
     sides: tuple[float, float, float]  # min, mean, max side at the end
     result: RunResult
     right: list[int]
@@ -116,6 +117,7 @@ def run_loop_formation(
         detect_time=detected[0] if detected else None,
         end_time=max(done) if len(done) == robots else None,
         simple=bool(cycle) and loop_is_simple(pos, cycle),
+        turning=turning_number(pos, cycle),
         sides=(float(np.min(sides)), float(np.mean(sides)), float(np.max(sides))),
         result=result,
         right=right,

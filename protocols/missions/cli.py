@@ -101,6 +101,7 @@ class FullScenario(Scenario):
             else round(out.final_angle_error, 6),
             "roles_in_order": out.roles_in_order,
             "loop_simple": out.simple,
+            "loop_turning": out.turning,
             "sim_time": out.result.sim_time,
             "stop_reason": out.result.stop_reason,
             **out.stall,

@@ -24,7 +24,13 @@ from protocols.missions.protocol import (
     shape_outlines,
     shape_targets,
 )
-from protocols.rules.loop_measure import angle_errors, loop_cycle, loop_is_simple, roles_in_order
+from protocols.rules.loop_measure import (
+    angle_errors,
+    loop_cycle,
+    loop_is_simple,
+    roles_in_order,
+    turning_number,
+)
 from swarm_des.config import SwarmConfig
 from swarm_des.shapes import Shape
 from swarm_des.simulation import Simulation
@@ -267,6 +273,7 @@ class MissionOutcome:
     mission: str = "full"
     stall: dict[str, Any] = field(default_factory=dict)  # the stall detector's report
     live: int = 0  # robots that did not crash
+    turning: int = 0  # how many times the final loop winds round (1: reshapable)
 
 
 def run_mission(
@@ -348,12 +355,14 @@ def summarise(
     decided = decisions.pop() if len(decisions) == 1 else -1
     err: float | None = None
     in_order = simple = False
+    turning = 0
     order: list[int] = []
     if robots and all(r.left >= 0 and r.right >= 0 and r.role >= 0 for r in robots):
         order = _live_cycle({r.robot_id: r.right for r in robots})
         in_order = roles_in_order(order, {r.robot_id: r.role for r in robots}, n)
         pos = sim.world.positions(sim.now)
         simple = loop_is_simple(pos, order)
+        turning = turning_number(pos, order)
         if decided >= 0:
             err = float(_angle_errors(sim, robots, plan).max())
     completed = bool(
@@ -371,6 +380,7 @@ def summarise(
         final_angle_error=err,
         roles_in_order=in_order,
         simple=simple,
+        turning=turning,
         stage_times=stage_times(result, plan, watch),
         result=result,
         order=order,

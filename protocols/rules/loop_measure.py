@@ -3,7 +3,7 @@
 An observer may read everything, but only to measure: these functions take the true
 positions and the robots' declared loop neighbours and report what the robots cannot see
 globally (the largest angle error, whether the loop is one cycle in role order, whether it
-crosses itself).
+crosses itself, how many times it winds round).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 
 from swarm_des.shapes import find_self_intersection
 
-__all__ = ["angle_errors", "loop_cycle", "roles_in_order", "loop_is_simple"]
+__all__ = ["angle_errors", "loop_cycle", "loop_is_simple", "roles_in_order", "turning_number"]
 
 
 def angle_errors(
@@ -63,3 +63,27 @@ def loop_is_simple(positions: np.ndarray, cycle: Sequence[int]) -> bool:
     if len(cycle) < 3:
         return False
     return find_self_intersection(np.asarray(positions)[list(cycle)]) is None
+
+
+def turning_number(positions: np.ndarray, cycle: Sequence[int]) -> int:
+    """How many times the loop's direction turns round walking ``cycle`` once: 1 for a
+    simple counter-clockwise loop, -1 clockwise, 0 for a figure eight, 2 for a loop that
+    winds round twice. Only a loop of 1 can reach a catalogue shape by steering its angles
+    (the total exterior angle is ``2 pi`` times this, and smooth steering keeps it).
+
+    Examples
+    --------
+    >>> square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    >>> turning_number(square, [0, 1, 2, 3]), turning_number(square, [3, 2, 1, 0])
+    (1, -1)
+    >>> bowtie = np.array([[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]])
+    >>> turning_number(bowtie, [0, 1, 2, 3])
+    0
+    """
+    if len(cycle) < 3:
+        return 0
+    p = np.asarray(positions, dtype=float)[list(cycle)]
+    edge = np.roll(p, -1, axis=0) - p
+    heading = np.arctan2(edge[:, 1], edge[:, 0])
+    turn = np.angle(np.exp(1j * (np.roll(heading, -1) - heading)))  # each in (-pi, pi]
+    return int(round(float(turn.sum()) / (2.0 * np.pi)))
