@@ -311,6 +311,9 @@ class LoopFormer:
         self._odometry_at: float | None = None
         self._odometry_v = (0.0, 0.0)  # velocity right after the last look
         self._reach = self.params.home_leash * robots * self.params.spacing / (2.0 * math.pi)
+        # once a robot has sensed the loop it knows where to look: it searches round that
+        # place even without home_leash, one complete loop's radius out at first
+        self._contact_reach = max(self._reach, robots * self.params.spacing / (2.0 * math.pi))
         # the current excursion from home: (length, time to turn back); None: heading home
         self._excursion: tuple[float, float] | None = None
         self._trips = 0  # fruitless excursions since the last loop contact
@@ -509,6 +512,7 @@ class LoopFormer:
 
     def _touch(self) -> None:
         # a loop robot sensed here: this is home now (the loop is near)
+        self._reach = self._contact_reach
         self.home = (0.0, 0.0)
         self._excursion = None
         self._homing_until = None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from protocols.loop_formation.protocol import (
@@ -285,3 +287,40 @@ def test_home_search_is_off_by_default() -> None:
         ctx.now += 0.15
         stage.tick(ctx)
     assert stage._excursion is None and stage._trips == 0
+
+
+def test_a_robot_that_lost_the_loop_searches_where_it_sensed_it() -> None:
+    # without home_leash (the stand-alone scenario) a robot wanders until it first senses
+    # the loop; from then on it searches round that place: a climber whose key drove out
+    # of range used to drive off on the orbit's tangent, and at 100 robots (seeds 4, 5, 6)
+    # such robots were still wandering when the founder presumed them crashed
+    ctx = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0),))
+    c = LoopFormer(6, N)
+    c.start(ctx)
+    c.state = "free"
+    c.message(ctx, 1, LoopBeacon(5, 0, 2, 9, 0))
+    c.tick(ctx)
+    assert c.state == "climbing" and c.key == 1
+    ctx.neighbours = ()  # the key is out of range: free again
+    ctx.now = 0.05
+    c.tick(ctx)
+    assert c.state == "free"
+    c.home = (4.0, 3.0)  # it has driven 5 away since (dead reckoning)
+    ctx.now = 0.2
+    c.tick(ctx)
+    vx, vy = ctx.velocity
+    hx, hy = c.home  # (moved a little since, by its own odometry)
+    assert abs(math.atan2(vy, vx) - math.atan2(hy, hx)) < 1e-9  # heading home
+    assert abs(math.atan2(vy, vx) - math.atan2(3.0, 4.0)) < 0.1  # (not the orbit's -pi/2)
+
+
+def test_a_robot_that_never_sensed_the_loop_wanders() -> None:
+    ctx = FakeContext(id=7)
+    c = LoopFormer(6, N)
+    c.start(ctx)
+    c.state = "free"
+    c.home = (4.0, 3.0)
+    heading = c.heading
+    ctx.now = 0.2
+    c.tick(ctx)
+    assert math.isclose(math.atan2(*reversed(ctx.velocity)), math.atan2(heading[1], heading[0]))
