@@ -31,6 +31,9 @@ class LoopBeacon:
     members: int  # bitmask of the loop's robot ids (grow-only)
     dead: int = 0  # bitmask of the robots presumed crashed (grow-only; crash-stop faults)
     founder: bool = False  # the sender counts the loop (role 0, or it took over)
+    #: bitmask of the robots that have asked a loop robot for a slot (grow-only): alive and
+    #: on their way in, so the founder's wait for absent robots starts again
+    reached: int = 0
 
 
 @dataclass(frozen=True, slots=True)

@@ -270,8 +270,10 @@ class LoopFormer:
         self.left = self.right = -1
         self.right_role = -1
         self.members = 0
+        self.reached = 0  # robots known to have reached the loop (asked for a slot)
         self.key = -1
         self._key_since = -math.inf  # when we took our current key
+        self._key_at: tuple[float, float, float] | None = None  # where it was, relative; when
         self.seen: dict[int, _Seen] = {}
         self.heading = (1.0, 0.0)
         self.request: tuple[int, int, float] | None = None  # (key, right, sent at)
@@ -557,8 +559,9 @@ class LoopFormer:
         near = self._loop_robots_sensed(ctx)
         if near:
             self._touch()
-            self.key = min(near, key=lambda b: b.dist).id
-            self._key_since = ctx.now
+            closest = min(near, key=lambda b: b.dist)
+            self.key, self._key_since = closest.id, ctx.now
+            self._key_at = (closest.dx, closest.dy, ctx.now)
             self._set(ctx, "climbing")
             self._tick_climbing(ctx)
             return
@@ -614,18 +617,21 @@ class LoopFormer:
         if seen is not None:
             b = seen.beacon
             self.seen[robot] = _Seen(
-                now, LoopBeacon(b.role, b.left, right, right_role, b.members, b.dead, b.founder)
+                now, LoopBeacon(
+                    b.role, b.left, right, right_role, b.members, b.dead, b.founder, b.reached
+                )
             )
 
     def _tick_climbing(self, ctx: Context) -> None:
         sensed = {nb.id: nb for nb in ctx.sense()}
         key = sensed.get(self.key)
         if key is None:
-            if self.request is None:  # lost the key: back to wandering
+            if self.request is None and not self._chase_key(ctx):  # lost it: wander again
                 self.key = -1
                 self._set(ctx, "free")
                 self._keep_heading(ctx)
             return
+        self._key_at = (key.dx, key.dy, ctx.now)
         seen = self.seen.get(self.key)
         if seen is not None and ctx.now - max(seen.time, self._key_since) >= self._silence:
             # its body is here but it has stopped beaconing (and answering): it crashed;
@@ -665,8 +671,27 @@ class LoopFormer:
         elif b.right in self.seen:
             self.key = b.right  # climb on, at once
             self._key_since = ctx.now
+            self._key_at = (nxt.dx, nxt.dy, ctx.now)
         else:
             return
+
+    def _chase_key(self, ctx: Context) -> bool:
+        """Our key drove out of sensing range (the robots of a growing loop move at full
+        speed, as fast as a climber orbiting them): head for where we last sensed it, for
+        up to ``lost_pair`` seconds; False once there (it is not) or out of time. At 100
+        robots gathered in the middle of a mission's arena, climbers lost their keys every
+        few seconds, wandered off and started their climb again from the closest robot."""
+        if self._key_at is None:
+            return False
+        x, y, since = self._key_at
+        if ctx.now - since > self.params.lost_pair:
+            return False
+        vx, vy, x, y = seek_remembered(x, y, ctx.config.speed, ctx.config.control_period)
+        if vx == 0.0 and vy == 0.0:
+            return False
+        self._key_at = (x, y, since)
+        ctx.set_velocity(vx, vy)
+        return True
 
     def _on_insert_ack(self, ctx: Context, sender: int, msg: InsertAck) -> None:
         if self.state in ("climbing", "free", "dormant"):
@@ -703,6 +728,7 @@ class LoopFormer:
                 self.members,
                 self.dead,
                 self._founder,
+                self.reached,
             )
         )
 
@@ -715,6 +741,7 @@ class LoopFormer:
                 ctx.send(sender, PairCancel())  # it thinks it pairs with us: cancel was lost
         if self.state == "on-loop":
             self.members |= msg.members
+            self.reached |= msg.reached
         if msg.dead & ~self.dead:
             self.dead |= msg.dead
 
@@ -927,6 +954,7 @@ class LoopFormer:
         return False
 
     def _on_insert_req(self, ctx: Context, sender: int, msg: InsertReq) -> None:
+        self.reached |= 1 << sender
         if sender in self.inserted:  # our ack was lost: repeat it
             right, right_role = self.inserted[sender]
             ctx.send(sender, InsertAck(right, right_role))
@@ -1012,8 +1040,12 @@ class LoopFormer:
         # the loop has not grown for ``absent`` seconds, the founder presumes the robots it
         # never counted crashed, and its next counting wave can close the loop without them.
         counted = self.members | self.dead
-        if counted != self._grown[0]:
-            self._grown = (counted, ctx.now)
+        # a robot that has just reached the loop (a climber asking for its slot, told in
+        # the beacons) is alive: the wait starts again (at 100 robots one was presumed
+        # crashed 0.1 s before it joined, and the loop closed without it)
+        clock = counted | self.reached
+        if clock != self._grown[0]:
+            self._grown = (clock, ctx.now)
             return
         if self._absent is None:
             self._absent = absent_wait(self.params, ctx.config, self.n)

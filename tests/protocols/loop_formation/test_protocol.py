@@ -301,12 +301,13 @@ def test_a_robot_that_lost_the_loop_searches_where_it_sensed_it() -> None:
     c.message(ctx, 1, LoopBeacon(5, 0, 2, 9, 0))
     c.tick(ctx)
     assert c.state == "climbing" and c.key == 1
-    ctx.neighbours = ()  # the key is out of range: free again
-    ctx.now = 0.05
-    c.tick(ctx)
+    ctx.neighbours = ()  # the key is out of range: chased, not found, free again
+    while c.state == "climbing" and ctx.now < 6.0:
+        ctx.now = round(ctx.now + 0.05, 2)
+        c.tick(ctx)
     assert c.state == "free"
     c.home = (4.0, 3.0)  # it has driven 5 away since (dead reckoning)
-    ctx.now = 0.2
+    ctx.now += 0.15
     c.tick(ctx)
     vx, vy = ctx.velocity
     hx, hy = c.home  # (moved a little since, by its own odometry)
@@ -324,3 +325,27 @@ def test_a_robot_that_never_sensed_the_loop_wanders() -> None:
     ctx.now = 0.2
     c.tick(ctx)
     assert math.isclose(math.atan2(*reversed(ctx.velocity)), math.atan2(heading[1], heading[0]))
+
+
+def test_a_climber_whose_key_drove_out_of_range_heads_where_it_was() -> None:
+    # a growing loop's robots move as fast as a climber: a key escapes its orbit; the
+    # climber heads for where it last sensed the key (0.6 east) and climbs on once it
+    # senses it again, instead of wandering off and starting its climb afresh
+    ctx = FakeContext(id=7, neighbours=(nb(1, 0.6, 0.0),))
+    c = climber(6, ctx, 1)
+    c.message(ctx, 1, LoopBeacon(5, 0, 2, 9, 0))
+    c.tick(ctx)
+    ctx.neighbours = ()
+    ctx.now = 0.05
+    c.tick(ctx)
+    assert c.state == "climbing" and c.key == 1
+    vx, vy = ctx.velocity
+    assert vx > 0.99 * ctx.config.speed and abs(vy) < 1e-9  # due east, at full speed
+    ctx.now = 0.1
+    ctx.neighbours = (nb(1, 0.55, 0.1),)
+    c.tick(ctx)
+    assert c.state == "climbing" and c.key == 1
+    ctx.neighbours = ()
+    ctx.now = 0.15 + c.params.lost_pair + 0.1  # out of time: wander
+    c.tick(ctx)
+    assert c.state == "free" and c.key == -1
