@@ -158,7 +158,13 @@ class LoopFormationParams:
         Loop robots are pushed off walls closer than the sensing range with this gain
         (a deviation: the reference lets climbing and loop robots leave the world).
     wander : float
-        Mean seconds between random changes of heading of a free robot.
+        Mean seconds between random changes of heading of a free robot that has not yet
+        sensed the loop; 0 (the default): one arena crossing, the arena's longer side over
+        the speed. Straight runs sweep the arena as :func:`absent_wait` assumes, and the
+        rare turns still break periodic paths between walls; with a new heading every 5 s
+        (the old default) a robot diffused instead, and at 100 robots one wandered 580 s
+        without sensing the loop (``run loop-formation --robots 100``, seeds 0-9: 10/10
+        loops formed, in 238-489 s, median 305, against 9/10, median 389, at 5 s).
     poll : float
         Dormant and free robots act every this many seconds instead of every tick.
     lost_pair : float
@@ -208,7 +214,7 @@ class LoopFormationParams:
     grace: float = 1.0
     count_every: float = 1.0
     wall_gain: float = 2.0
-    wander: float = 5.0
+    wander: float = 0.0
     poll: float = 0.15
     lost_pair: float = 5.0
     rest_poll: float = 0.2
@@ -222,11 +228,11 @@ class LoopFormationParams:
             self,
             positive=(
                 "spacing", "beacon_period", "fresh", "crowd", "retry", "rto", "count_every",
-                "wander", "poll", "lost_pair", "rest_poll", "silence", "absent",
-                "absent_factor",
+                "poll", "lost_pair", "rest_poll", "silence", "absent", "absent_factor",
             ),
             non_negative=(
                 "dead_zone", "k_lin", "k_bend", "side_margin", "grace", "wall_gain", "home_leash",
+                "wander",
             ),
             ranges=("disperse",),
         )  # fmt: skip
@@ -313,6 +319,7 @@ class LoopFormer:
         self._odometry_at: float | None = None
         self._odometry_v = (0.0, 0.0)  # velocity right after the last look
         self._reach = self.params.home_leash * robots * self.params.spacing / (2.0 * math.pi)
+        self._wander = self.params.wander  # (0: one arena crossing, set at the start)
         # once a robot has sensed the loop it knows where to look: it searches round that
         # place even without home_leash, one complete loop's radius out at first
         self._contact_reach = max(self._reach, robots * self.params.spacing / (2.0 * math.pi))
@@ -369,6 +376,8 @@ class LoopFormer:
     def start(self, ctx: Context) -> None:
         """Disperse: drive in a random direction for a random time."""
         lo, hi = self.params.disperse
+        cfg = ctx.config
+        self._wander = self.params.wander or max(cfg.arena) / cfg.speed
         self._odometry_at = ctx.now
         self._set(ctx, "dormant")
         self._drive(ctx, float(ctx.rng.uniform(-math.pi, math.pi)))
@@ -567,7 +576,7 @@ class LoopFormer:
             return
         if self._reach > 0.0:
             self._search_home(ctx)
-        elif ctx.rng.random() < self.params.poll / self.params.wander:
+        elif ctx.rng.random() < self.params.poll / self._wander:
             # A new random heading now and then: between walls a straight run can settle on
             # a periodic path that never meets the loop (the reference's anti-perpendicular
             # wall deviation serves the same end).
