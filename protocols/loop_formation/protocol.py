@@ -169,7 +169,8 @@ class LoopFormationParams:
         Dormant and free robots act every this many seconds instead of every tick.
     lost_pair : float
         A member of a 2-robot loop that has not sensed its partner for this long leaves it
-        (a lost robot).
+        (a lost robot); a climber whose key drove out of sensing range heads for where it
+        was for at most this long.
     rest_poll : float
         A loop robot standing still in the dead zone acts every this many seconds.
     silence : float
