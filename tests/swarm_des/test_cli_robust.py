@@ -150,8 +150,10 @@ def test_folder_integrity_under_signals_at_random_moments(tmp_path, sig):
 
 def _as_a_shell_starts_it() -> None:
     """In the child before exec: the signals' default actions, none blocked. A child
-    inherits an ignored or blocked signal (so does a command a shell starts in the
-    background); in the whole suite, SIGINT reached no run of this test otherwise."""
+    inherits an ignored or blocked signal, and a suite started as a background job of a
+    non-interactive shell (``pytest &``, as a CI script or a tool may start it) has SIGINT
+    ignored from the start: a probe at the session's start saw ``SIG_IGN`` before any test
+    ran, so no test leaves it so. Without this, SIGINT reached no run of this test there."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
