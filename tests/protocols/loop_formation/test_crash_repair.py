@@ -164,6 +164,29 @@ def test_founder_presumes_never_counted_robots_crashed_after_the_absent_time() -
     assert ("loop_absent_presumed", {"robots": [8]}) in ctx.records
 
 
+def test_a_robot_asking_for_its_slot_restarts_the_founders_wait() -> None:
+    # robot 8 asked robot 5 for a slot just before the founder's wait ran out (a gathered
+    # 100-robot start: the founder presumed it crashed 0.1 s before it joined); the beacons
+    # tell the founder it has reached the loop, and the wait starts again from then
+    ctx = FakeContext(id=17)
+    f = on_loop(0, 29, 2, 1, ctx)
+    f.members = ((1 << N) - 1) & ~(1 << 8)
+    f._count(ctx)
+    kctx = FakeContext(id=5)
+    key = on_loop(4, 4, 6, 5, kctx)
+    key.message(kctx, 8, InsertReq(12, 6))
+    assert key.reached == 1 << 8
+    ctx.now = f.params.absent - 1.0
+    f.message(ctx, 2, LoopBeacon(1, 17, 3, 2, f.members, reached=key.reached))
+    f._count(ctx)
+    ctx.now = f.params.absent + 1.0
+    f._count(ctx)
+    assert f.dead == 0  # alive and on its way in: not presumed crashed
+    ctx.now = 2 * f.params.absent  # still not joined one whole wait later: presumed
+    f._count(ctx)
+    assert f.dead == 1 << 8
+
+
 def test_climber_leaves_a_key_that_stopped_beaconing() -> None:
     ctx = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0),))
     c = LoopFormer(6, N)
