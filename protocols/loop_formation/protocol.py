@@ -309,7 +309,7 @@ class LoopFormer:
         self._asked: dict[int, float] = {}
         self._silence = self.params.silence + self._wave_limit
         self._grown: tuple[int, float] = (0, 0.0)
-        self._absent: float | None = None  # absent_wait(), once the config is known
+        self._absent = self.params.absent  # absent_wait(), set at the start
         #: what the ``done`` wave taught: the new role (position right of the founder) and
         #: the loop's size (N minus the robots presumed crashed)
         self.new_role = role
@@ -320,7 +320,7 @@ class LoopFormer:
         self._odometry_at: float | None = None
         self._odometry_v = (0.0, 0.0)  # velocity right after the last look
         self._reach = self.params.home_leash * robots * self.params.spacing / (2.0 * math.pi)
-        self._wander = self.params.wander  # (0: one arena crossing, set at the start)
+        self._wander = self.params.wander  # (0: one arena crossing), set at the start
         # once a robot has sensed the loop it knows where to look: it searches round that
         # place even without home_leash, one complete loop's radius out at first
         self._contact_reach = max(self._reach, robots * self.params.spacing / (2.0 * math.pi))
@@ -377,8 +377,10 @@ class LoopFormer:
     def start(self, ctx: Context) -> None:
         """Disperse: drive in a random direction for a random time."""
         lo, hi = self.params.disperse
+        # the waits that depend on the arena (design data the robot is built with)
         cfg = ctx.config
         self._wander = self.params.wander or max(cfg.arena) / cfg.speed
+        self._absent = absent_wait(self.params, cfg, self.n)
         self._odometry_at = ctx.now
         self._set(ctx, "dormant")
         self._drive(ctx, float(ctx.rng.uniform(-math.pi, math.pi)))
@@ -1057,8 +1059,6 @@ class LoopFormer:
         if clock != self._grown[0]:
             self._grown = (clock, ctx.now)
             return
-        if self._absent is None:
-            self._absent = absent_wait(self.params, ctx.config, self.n)
         if counted.bit_count() >= self.n or ctx.now - self._grown[1] < self._absent:
             return
         missing = ((1 << self.n) - 1) & ~counted
