@@ -8,6 +8,11 @@ global quantity. Here each robot computes an estimate from its neighbours' last 
   claim ``(leader, epoch)`` older than an epoch the robot has heard of is stale: the leader
   has left. Stale claims are rejected and the news ``(leader, newer epoch)`` is passed on,
   so ghost leaders die out at message speed instead of counting to infinity.
+* **Leaders beat** (with ``beat_timeout``): the leader's tick count travels down its tree
+  in every report, and a claim whose beat has not grown for ``beat_timeout`` ticks is
+  dead. A pocket cut off from its leader while the leader was still in its decision (the
+  robots between them changed decision first) hears no epoch news and would otherwise
+  pass the claim round for ever, its hops and sizes counting up to N.
 * **Fixed robots lead first.** A robot that will never change its decision again (a
   stubborn robot) says so in its claims, and a fixed leader outranks any robot that may
   still change. Its claim never goes stale, and no robot joining the group from outside can
@@ -48,6 +53,7 @@ class GroupReport(NamedTuple):
     size: int
     news: tuple[tuple[int, int], ...] = ()
     leader_fixed: bool = False  # the leader never changes its decision again
+    beat: int = 0  # the leader's tick count, as far as this robot has heard it
 
 
 class GroupTree:
@@ -69,9 +75,14 @@ class GroupTree:
         leader that is not fixed.
     """
 
-    __slots__ = ("me", "n", "senior", "fixed", "known_epoch", "news", "report")
+    __slots__ = (
+        "me", "n", "senior", "fixed", "known_epoch", "news", "report", "beat_timeout",
+        "ticks", "dead", "_claim", "_claim_beat", "_claim_tick",
+    )  # fmt: skip
 
-    def __init__(self, me: int, n_robots: int, senior: bool = False) -> None:
+    def __init__(
+        self, me: int, n_robots: int, senior: bool = False, beat_timeout: int = 0
+    ) -> None:
         self.me = me
         self.n = n_robots
         self.senior = senior
@@ -79,6 +90,13 @@ class GroupTree:
         self.known_epoch: dict[int, int] = {}
         self.news: list[tuple[int, int]] = []
         self.report = GroupReport(-1, 0, me, 0, 0, -1, 1, 1)
+        self.beat_timeout = beat_timeout
+        self.ticks = 0  # our own tick count: our beat while we lead
+        # leader -> (epoch, beat) of its newest claim found dead: a claim no newer is a ghost
+        self.dead: dict[int, tuple[int, int]] = {}
+        self._claim = (me, 0)  # (leader, leader epoch) we follow, and its freshest beat
+        self._claim_beat = 0
+        self._claim_tick = 0  # our tick count when that beat last grew
 
     def learn(self, sender: int, rep: GroupReport) -> None:
         """Merge the epochs a neighbour's report reveals."""
@@ -101,6 +119,28 @@ class GroupTree:
         self.known_epoch[who] = newer
         self._file_news(who, newer)
 
+    def tick(self) -> bool:
+        """One control period passed: our beat grows, and the claim we follow dies if its
+        beat has not grown for ``beat_timeout`` ticks. True if the report must be
+        recomputed.
+
+        A leader's claim lives only while its beat keeps coming: a group cut off from its
+        leader (the leader changed decision, or the robots between it and the group did)
+        would otherwise pass its stale claim round and round, counting hops and sizes up
+        to N, and a pocket of a few robots that believes it is the whole swarm outweighs
+        every neighbour and never gives way. A claim found dead comes back to life if a
+        newer beat of it arrives (the leader was only slow to be heard)."""
+        self.ticks += 1
+        if not self.beat_timeout:
+            return False
+        leader = self._claim[0]
+        if leader == self.me:
+            return True  # our beat grew
+        if self.ticks - self._claim_tick > self.beat_timeout:
+            self.dead[leader] = (self._claim[1], self._claim_beat)
+            return True
+        return False
+
     def fix(self) -> None:
         """This robot will never change its decision again: from the next :meth:`update`
         on, its own claim outranks every leader that may still change."""
@@ -111,6 +151,27 @@ class GroupTree:
         dropping the oldest beyond ``_NEWS_KEPT``."""
         self.news = [(w, e) for w, e in self.news if w != who][-(_NEWS_KEPT - 1) :]
         self.news.append((who, epoch))
+
+    def _follow(
+        self, leader: int, lepoch: int, same: list[tuple[int, GroupReport]]
+    ) -> int:
+        """The beat of the claim we now follow: our own ticks if we lead, else the freshest
+        beat any neighbour reports for it (and when it grew, for :meth:`tick`)."""
+        if not self.beat_timeout:
+            return 0
+        if leader == self.me:
+            self._claim = (leader, lepoch)
+            return self.ticks
+        beat = 0
+        for _, r in same:
+            if r.leader == leader and r.leader_epoch == lepoch and r.beat > beat:
+                beat = r.beat
+        if self._claim != (leader, lepoch):
+            self._claim = (leader, lepoch)
+            self._claim_beat, self._claim_tick = beat, self.ticks
+        elif beat > self._claim_beat:
+            self._claim_beat, self._claim_tick = beat, self.ticks
+        return beat
 
     def _stale(self, leader: int, epoch: int) -> bool:
         newer = self.known_epoch.get(leader, -1)
@@ -145,10 +206,11 @@ class GroupTree:
         fixed = self.fixed
         key = (not fixed, epoch if senior else 0, me, 0, -1)
         kids = []  # reports naming us their parent (their subtrees may count under us)
+        dead = self.dead
         for j, r in same:
             # one unpacking instead of an attribute look-up per field (run once per report
             # on nearly every update of every robot)
-            _, _, leader, lepoch, hops, parent, _, _, _, lfixed = r
+            _, _, leader, lepoch, hops, parent, _, _, _, lfixed, beat = r
             if parent == me:
                 kids.append(r)
             hops += 1
@@ -156,12 +218,15 @@ class GroupTree:
                 continue
             if lepoch < known.get(leader, -1) and self._stale(leader, lepoch):
                 continue
+            if dead and leader in dead and (lepoch, beat) <= dead[leader]:
+                continue  # a claim whose leader stopped beating: a ghost
             cand = (not lfixed, lepoch if senior else 0, leader, hops, j)
             if cand < key:
                 key = cand
                 best = (leader, lepoch, hops, j)
                 fixed = lfixed
         leader, lepoch, hops, parent = best
+        beat = self._follow(leader, lepoch, same)
         sub = 1
         for r in kids:
             if r.leader == leader and r.leader_epoch == lepoch:
@@ -172,7 +237,10 @@ class GroupTree:
             size = sub
         else:
             size = max(sub, min(reports[parent].size, n))
-        fields = (decision, epoch, leader, lepoch, hops, parent, sub, size, tuple(self.news), fixed)
+        fields = (
+            decision, epoch, leader, lepoch, hops, parent, sub, size, tuple(self.news), fixed,
+            beat,
+        )  # fmt: skip
         if fields == self.report:
             # keep the old object when nothing changed: receivers skip the compare by identity
             return self.report

@@ -10,9 +10,11 @@ what changes is *when* it is applied, so that stale information cannot do harm:
 * each message echoes the versions the sender holds of its neighbours, so a robot knows
   its neighbours have seen its current argmax (*locally settled*, rule iii);
 * group sizes come from a leader tree built by messages (:mod:`protocols.blocks.groupsize`), with
-  a deterministic tie-break so equal groups cannot stalemate;
+  a deterministic tie-break so equal groups cannot stalemate; a leader's claim lives only
+  while its beat keeps coming (``leader_beat``), and a changed report is pushed within half
+  a period (``group_push``);
 * termination (rule iv): the leader of a group tree (robot 0 while it lives), once
-  settled and believing its group spans nearly all N robots (``wave_quorum``), starts an
+  settled and believing its group spans most of the N robots (``wave_quorum``), starts an
   echo wave (:mod:`protocols.blocks.echo_wave`), numbered ``(counter, root)``. A robot
   votes yes iff its argmax equals the wave's decision and then *freezes* until the
   outcome; one that does not hold it yet and is not settled defers its vote for up to
@@ -99,7 +101,10 @@ class ConsensusParams:
         The root starts a termination wave once its group-size estimate reaches this
         fraction of N (and it is settled). Below 1, robots that do not yet hold the
         wave's decision *defer* their vote rather than vote no, so the probe goes out
-        while the last robots come round and only the echoes wait for them.
+        while the last robots come round and only the echoes wait for them. (The root's
+        count lags the group by a convergecast across it: at 0.9 the wave on 100-1 started
+        0.5-1.8 periods after first agreement; 0.75 starts it about when the last robots
+        come round, 0.6 too early, and its failed waves cost more than they save.)
     patience : float
         A deferred vote turns into a no after this many seconds (or as soon as the robot
         settles on another decision).
@@ -123,6 +128,25 @@ class ConsensusParams:
         clique whose rows outweigh the one row of a larger group beyond it (a 17-robot
         part stalled in 13 of 40 lock-step runs at d = 2). Normal boundaries move within a
         few periods, so the rule only acts on boundaries that are stuck.
+    leader_beat : int
+        A group tree's leader beats once per tick and its followers pass the freshest beat
+        on; a claim whose beat has not grown for this many ticks is dead (a ghost) and is
+        dropped until a newer beat of it arrives (0 = claims never die). Without it, a
+        pocket cut off from its leader (the robots between them changed decision) passes
+        the stale claim round and round, counting its size up to N, and then outweighs
+        every neighbour: with pushed reports 2 of 4 seeds on a generated 400-robot network
+        (d = 2) stalled that way. 3 ticks: 2 and 3 agreed about as fast, 8 was slower.
+    update_on_flip : bool
+        Update at once when a neighbour's decision changes, without waiting for news from
+        every neighbour (a flip is the news that moves a boundary; a robot beside quiet
+        neighbours would otherwise wait for its next tick).
+    group_push : float
+        A robot whose group report changed sends it no later than this many seconds after
+        its last message (then at once, or by a timer), instead of at its next update or
+        tick: sizes travel at nearly message speed, at most one extra send per gap. 0 = off.
+        (Half a period measured +25-45 % messages against off and first agreement at d = 2
+        3.7 / 8.0 / 11.1 / 12.3 periods against 4.6 / 10.4 / 11.8 / 11.5 on 30-1, 100-1,
+        500-1 and a generated 400-robot network; a quarter period cost more for no gain.)
     part_quiet : float
         A wave that reached no majority of N commits only if no robot in it presumed a
         neighbour crashed, or took one back, for this long (seconds): its part is cut
@@ -143,26 +167,31 @@ class ConsensusParams:
     root: int = 0
     eager_groups: bool = False
     push_majority: bool = True
-    wave_quorum: float = 0.9
+    wave_quorum: float = 0.75
     patience: float = 1.0
     eager_update: bool = True
     senior_leader: bool = False
     silence: float = 3.0
     tie_patience: float = 1.0
     part_quiet: float = 3.0
+    leader_beat: int = 3
+    update_on_flip: bool = True
+    group_push: float = 0.025
 
     def __post_init__(self) -> None:
         check_fields(
             self,
-            integers={"decisions": 2, "heartbeat": 1, "root": 0},
+            integers={"decisions": 2, "heartbeat": 1, "root": 0, "leader_beat": 0},
             choices={"host_weight": ("group", "one")},
             positive=("rto", "wave_fallback"),
             non_negative=(
                 "fresh", "wave_backoff", "patience", "silence", "tie_patience", "part_quiet",
+                "group_push",
             ),
             fractions=("wave_quorum",),
             flags=(
                 "tie_break", "eager_groups", "push_majority", "eager_update", "senior_leader",
+                "update_on_flip",
             ),
         )  # fmt: skip
 
@@ -212,6 +241,10 @@ class ConsensusRobot(Protocol):
         self._eager_groups = params.eager_groups
         self._push_majority = params.push_majority
         self._eager_update = params.eager_update
+        self._beats = params.leader_beat > 0
+        self._flip_update = params.update_on_flip
+        self._push_gap = params.group_push
+        self._last_sent = -math.inf
         self.forced = forced
         self.p = None if initial is None else np.array(initial, dtype=float)
         self.stubborn = stubborn
@@ -288,6 +321,8 @@ class ConsensusRobot(Protocol):
             return
         for j in self.silence.silent(self.neighbours, ctx.now):
             self._drop(ctx, j)
+        if self._beats and isinstance(self.tree, GroupTree) and self.tree.tick():
+            self._tree_dirty = True
         self._refresh_tree()
         self._update(ctx)
         if self.wave.awaiting_vote:
@@ -358,6 +393,8 @@ class ConsensusRobot(Protocol):
             if self._eager_groups:
                 if self._refresh_tree():
                     self._broadcast(ctx)  # sizes travel at message speed, not tick speed
+            elif self._push_gap > 0.0 and self._refresh_tree():
+                self._push(ctx)
             elif self._push_majority:
                 me = self.me
                 if (
@@ -371,7 +408,8 @@ class ConsensusRobot(Protocol):
             news = self._news
             if news:  # (need > 0 and news >= need imply news > 0: test the cheap part first)
                 need = len(self.neighbours) - len(fixed)
-                if need > 0 and news >= need:
+                flip = self._flip_update and old is not None and rep.decision != old.decision
+                if need > 0 and (news >= need or flip):
                     version = self.version
                     self._update(ctx)  # a full round of news: no reason to wait for the tick
                     if self.version != version:
@@ -381,6 +419,20 @@ class ConsensusRobot(Protocol):
         wave = self.wave
         if not wave.voted and wave.awaiting_vote:  # (voted: an attribute, read first)
             self._reconsider_vote(ctx)
+
+    def _push(self, ctx: Context) -> None:
+        """Our group report changed: send it now if we have not sent for ``group_push``
+        seconds, else once that much time has passed (sizes travel at nearly message speed,
+        and a report that changes on every message costs at most one send per gap)."""
+        wait = self._last_sent + self._push_gap - ctx.now
+        if wait <= 0.0:
+            self._broadcast(ctx)
+        elif not ctx.has_timer("push"):
+            ctx.set_timer("push", wait)
+
+    def on_timer(self, ctx: Context, name: str, data: Any) -> None:
+        if name == "push" and self.committed < 0 and self._dirty:
+            self._broadcast(ctx)
 
     def _subtree_count_urgent(self) -> bool:
         """Whether our group is a majority and our subtree count changed since we last
@@ -433,6 +485,7 @@ class ConsensusRobot(Protocol):
         ctx.broadcast(msg)
         self._dirty = False
         self._ticks_quiet = 0
+        self._last_sent = ctx.now
 
     # -- crash detection ----------------------------------------------------------------
     def _drop(self, ctx: Context, j: int) -> None:
@@ -551,7 +604,8 @@ class ConsensusRobot(Protocol):
 
     def _new_estimator(self, ctx: Context) -> Any:
         """The group-size estimator (a leader tree on a general graph)."""
-        return GroupTree(ctx.id, ctx.config.robots, self.params.senior_leader)
+        prm = self.params
+        return GroupTree(ctx.id, ctx.config.robots, prm.senior_leader, prm.leader_beat)
 
     def _fix_estimator(self) -> None:
         """Our decision is final (stubborn): tell the group-size tree, so that we outrank

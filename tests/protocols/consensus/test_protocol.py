@@ -16,6 +16,7 @@ from protocols.consensus.run import _entropy_sum, run_consensus_sim
 from protocols.oracles.lockstep import legacy_rng
 from swarm_des.config import RadioConfig
 from swarm_des.networks import (
+    generate_network,
     load_network,
     place_network,
 )
@@ -367,12 +368,17 @@ def test_a_robot_cut_off_alone_decides_as_a_part_of_one_once_quiet():
 def test_failed_waves_back_off_more_and_more():
     """Waves close behind each other keep a frozen majority from winning a pocket over: on
     500-1 (d=2, seed 1) with a 0.1 s back-off and no doubling, 13 waves failed in a row
-    and it took 450 periods. Doubling the wait ends it within a few waves."""
+    and it took 450 periods. Doubling the wait ends it within a few waves. (The case is
+    that of the update schedule it was found with: no leader beats, no updates on a
+    neighbour's flip, no pushed reports, a 0.9 quorum; the default schedule agrees so
+    early there that only one wave fails.)"""
     net = load_network("500-1")
     initial = rules.initial_preferences(legacy_rng(1), net.size, 2)
-    summary, sim, *_ = run_consensus_sim(
-        place_network(net), ConsensusParams(decisions=2, wave_backoff=0.1), seed=1, initial=initial
-    )
+    params = ConsensusParams(
+        decisions=2, wave_backoff=0.1, leader_beat=0, update_on_flip=False, group_push=0.0,
+        wave_quorum=0.9,
+    )  # fmt: skip
+    summary, sim, *_ = run_consensus_sim(place_network(net), params, seed=1, initial=initial)
     starts = [e.time for e in sim.trace if e.kind == "wave_start"]
     failed = [e.time for e in sim.trace if e.kind == "wave" and not dict(e.data)["ok"]]
     assert summary["agreement"] and not summary["early_commit"]
@@ -507,8 +513,11 @@ def _path_gradient(n: int) -> np.ndarray:
 
 def test_a_stuck_equal_split_on_a_path_is_broken():
     # the cause of the example above, planted: on an 18-robot path the gradient 0.1..0.9
-    # stays split 9/9 with the additive bonus only (seed 1: still split at 15 s); when a
-    # boundary stuck for tie_patience sides with the strongest group it commits in seconds
+    # stays split 9/9 with the additive bonus only (seed 1, on the update schedule the
+    # example was found with: still split at 15 s); when a boundary stuck for
+    # tie_patience sides with the strongest group it commits in seconds. (The default
+    # schedule, with leader beats, updates on a neighbour's flip and pushed reports,
+    # moves this boundary even without the rule; the rule is for the splits it does not.)
     from swarm_des.testing.strategies import make_placement
 
     pl = make_placement("line", 18, 0)
@@ -517,8 +526,12 @@ def test_a_stuck_equal_split_on_a_path_is_broken():
     summary, *_ = run_consensus_sim(pl, ConsensusParams(decisions=2), **kw)
     _check(summary, 18)
     assert summary["commit_time"] < 10.0
+    old = {"leader_beat": 0, "update_on_flip": False, "group_push": 0.0}
+    broken, *_ = run_consensus_sim(pl, ConsensusParams(decisions=2, **old), **kw)
+    _check(broken, 18)
+    assert broken["commit_time"] < 10.0
     stuck, sim, *_ = run_consensus_sim(
-        pl, ConsensusParams(decisions=2, tie_patience=1e9), until=15.0, stall=0, **kw
+        pl, ConsensusParams(decisions=2, tie_patience=1e9, **old), until=15.0, stall=0, **kw
     )
     assert not stuck["agreement"]
     assert [r.decision for r in sim.protocols] == [1] * 9 + [0] * 9
@@ -748,3 +761,37 @@ def test_a_part_that_cannot_decide_adopts_the_other_parts_decision_when_the_cut_
     assert part["decided_at"] < 10.0 < part["commit_time"]
     assert all(r.committed == part["decision"] for r in sim.protocols)
     assert "part" not in {e.kind for e in result.trace}
+
+
+def _ghost_followers(sim, network) -> list[int]:
+    """Robots whose group tree follows a leader outside their same-decision component (as
+    the observer sees the ``network`` graph): followers of a ghost claim."""
+    import networkx as nx
+
+    robots = sim.protocols
+    graph = nx.Graph(e for e in network.edges if robots[e[0]].decision == robots[e[1]].decision)
+    graph.add_nodes_from(range(len(robots)))
+    comp = {i: k for k, part in enumerate(nx.connected_components(graph)) for i in part}
+    return [r.me for r in robots if comp[r.tree.report.leader] != comp[r.me]]
+
+
+def test_a_pocket_cut_off_from_its_leader_drops_the_ghost_claim():
+    # found by a hunt over generated networks (generate_network(100, 2), d = 2, seed 0):
+    # without leader beats a pocket of robots keeps following a leader that the robots
+    # between them left; with reports pushed at message speed its size counts up to N,
+    # it outweighs every neighbour and the run stalls. With beats the claim dies in a few
+    # ticks, the pocket counts itself as it is and is won over, or wins.
+    net = generate_network(100, 2)
+    pl = place_network(net)
+    initial = rules.initial_preferences(legacy_rng(0), net.size, 2)
+    ghost, sim, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=2, leader_beat=0), seed=0, initial=initial
+    )
+    assert ghost["stop_reason"] == "stalled" and not ghost["agreement"]
+    followers = _ghost_followers(sim, pl.graph)
+    assert followers, "the stall should be a ghost claim"
+    # (here 51 robots of one decision against 49, and its ghost followers count it 100)
+    assert max(sim.protocols[i].tree.report.size for i in followers) == net.size
+    summary, sim, *_ = run_consensus_sim(pl, ConsensusParams(decisions=2), seed=0, initial=initial)
+    _check(summary, net.size)
+    assert not _ghost_followers(sim, pl.graph)
