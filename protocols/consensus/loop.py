@@ -100,10 +100,11 @@ class LoopRobot(ConsensusRobot):
         # arc counts are no leader tree (no subtree counts to push) and are capped at d,
         # not N, so quorum-gated waves do not apply: loop waves start on the fallback; the
         # graph's faster update schedule (on a neighbour's flip, pushed group reports) was
-        # measured on graphs only, and a loop robot has just two neighbours anyway
+        # measured on graphs only, and a loop robot has just two neighbours anyway (its arc
+        # counter has no leaders to beat)
         loop = replace(
             params, host_weight="one", push_majority=False, wave_quorum=1.0,
-            update_on_flip=False, group_push=0.0,
+            update_on_flip=False, group_push=0.0, leader_beat=0,
         )  # fmt: skip
         super().__init__(loop, initial)
         self.left, self.right, self.order, self.roles = left, right, order, roles

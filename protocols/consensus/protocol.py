@@ -53,6 +53,9 @@ from swarm_des.validate import check_fields
 
 __all__ = ["NO_WAVE", "Commit", "ConsensusParams", "ConsensusRobot", "State"]
 
+#: The fields of a group report before its leader's beat (see ``_on_state``).
+_BEAT = GroupReport._fields.index("beat")
+
 #: Wave numbers are ``(counter, root id)``: any robot leading a near-complete group may
 #: start waves, and two roots' waves must never be confused. This one precedes them all.
 NO_WAVE = (-1, -1)
@@ -82,6 +85,11 @@ class ConsensusParams:
         yes, and a frozen majority no longer pulls a pocket of another opinion over: waves
         that follow each other too closely can keep the pocket alive for hundreds of
         periods. (The doubling only counts a leader's own failed waves, which it saw.)
+        Why frozen robots stop pulling: their rows no longer change, so a pocket beside
+        them has no news (rule i) and does not update. With the quorum at 0.75 a first
+        wave often fails on a small network, and 0.3 s (6 periods) after it was most of
+        the commit's delay (a generated 30-robot network, d = 30: 10.6 periods from first
+        agreement to commit against an allowance of 7.0); 0.1 s gives 6.6.
     wave_fallback : float
         Start a wave after this long settled even if the size estimate is below N.
     root : int
@@ -162,7 +170,7 @@ class ConsensusParams:
     fresh: float = 0.5
     heartbeat: int = 8
     rto: float = 0.06
-    wave_backoff: float = 0.3
+    wave_backoff: float = 0.1
     wave_fallback: float = 3.0
     root: int = 0
     eager_groups: bool = False
@@ -245,6 +253,7 @@ class ConsensusRobot(Protocol):
         self._flip_update = params.update_on_flip
         self._push_gap = params.group_push
         self._last_sent = -math.inf
+        self._sent_report: GroupReport | None = None
         self.forced = forced
         self.p = None if initial is None else np.array(initial, dtype=float)
         self.stubborn = stubborn
@@ -321,8 +330,9 @@ class ConsensusRobot(Protocol):
             return
         for j in self.silence.silent(self.neighbours, ctx.now):
             self._drop(ctx, j)
-        if self._beats and isinstance(self.tree, GroupTree) and self.tree.tick():
-            self._tree_dirty = True
+        if self._beats and isinstance(self.tree, GroupTree):
+            self.tree.tick()
+            self._tree_dirty = True  # our beat grew, or our neighbours' beats may have
         self._refresh_tree()
         self._update(ctx)
         if self.wave.awaiting_vote:
@@ -376,12 +386,18 @@ class ConsensusRobot(Protocol):
         groups = self._nb_group
         old = groups.get(j)
         # a sender whose report did not change sends the very same object: skip the compare
+        moved = False
         if rep is not old:
-            # merged into the tree's epochs just before its next update: the merge is a
-            # max, so doing it late gives the same estimate for a fraction of the work
             groups[j] = rep
-            self._to_learn.append((j, rep))
-            self._tree_dirty = True
+            # a report that differs only in its leader's beat (every tick, on every report)
+            # changes no size, parent or epoch: the tree reads the beat at its next update
+            # (at the latest on our tick), so it is not worth an update per copy
+            moved = old is None or not self._beats or rep[:_BEAT] != old[:_BEAT]
+            if moved:
+                # merged into the tree's epochs just before its next update: the merge is
+                # a max, so doing it late gives the same estimate for a fraction of the work
+                self._to_learn.append((j, rep))
+                self._tree_dirty = True
         if msg.cut > self._cut_seen:
             self._cut_seen = msg.cut
         if msg.aborted > self._aborted:
@@ -389,12 +405,12 @@ class ConsensusRobot(Protocol):
             self._dirty = True
             if self._frozen_wave <= self._aborted:
                 self._frozen_wave = NO_WAVE
-        if rep is not old:
+        if rep is not old and self._push_gap > 0.0:
+            self._push(ctx)
+        elif moved:
             if self._eager_groups:
                 if self._refresh_tree():
                     self._broadcast(ctx)  # sizes travel at message speed, not tick speed
-            elif self._push_gap > 0.0 and self._refresh_tree():
-                self._push(ctx)
             elif self._push_majority:
                 me = self.me
                 if (
@@ -421,18 +437,21 @@ class ConsensusRobot(Protocol):
             self._reconsider_vote(ctx)
 
     def _push(self, ctx: Context) -> None:
-        """Our group report changed: send it now if we have not sent for ``group_push``
-        seconds, else once that much time has passed (sizes travel at nearly message speed,
-        and a report that changes on every message costs at most one send per gap)."""
-        wait = self._last_sent + self._push_gap - ctx.now
-        if wait <= 0.0:
-            self._broadcast(ctx)
-        elif not ctx.has_timer("push"):
-            ctx.set_timer("push", wait)
+        """A neighbour's group report changed: recompute ours, and send it if it changed
+        (its leader's beat included), as soon as ``group_push`` seconds have passed since
+        our last message. Sizes and beats travel at nearly message speed, and our state
+        with them; reports that change on every message cost at most one recomputation
+        and one send per gap."""
+        if not ctx.has_timer("push"):
+            ctx.set_timer("push", max(0.0, self._last_sent + self._push_gap - ctx.now))
 
     def on_timer(self, ctx: Context, name: str, data: Any) -> None:
-        if name == "push" and self.committed < 0 and self._dirty:
-            self._broadcast(ctx)
+        if name == "push" and self.committed < 0:
+            self._tree_dirty = True  # (a neighbour's new beat alone does not mark it)
+            self._refresh_tree()
+            assert self.tree is not None
+            if self.tree.report is not self._sent_report:
+                self._broadcast(ctx)
 
     def _subtree_count_urgent(self) -> bool:
         """Whether our group is a majority and our subtree count changed since we last
@@ -486,6 +505,7 @@ class ConsensusRobot(Protocol):
         self._dirty = False
         self._ticks_quiet = 0
         self._last_sent = ctx.now
+        self._sent_report = report
 
     # -- crash detection ----------------------------------------------------------------
     def _drop(self, ctx: Context, j: int) -> None:

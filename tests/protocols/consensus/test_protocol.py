@@ -776,22 +776,22 @@ def _ghost_followers(sim, network) -> list[int]:
 
 
 def test_a_pocket_cut_off_from_its_leader_drops_the_ghost_claim():
-    # found by a hunt over generated networks (generate_network(100, 2), d = 2, seed 0):
+    # found by a hunt over generated networks (generate_network(100, 2), d = 2, seed 3):
     # without leader beats a pocket of robots keeps following a leader that the robots
     # between them left; with reports pushed at message speed its size counts up to N,
     # it outweighs every neighbour and the run stalls. With beats the claim dies in a few
     # ticks, the pocket counts itself as it is and is won over, or wins.
     net = generate_network(100, 2)
     pl = place_network(net)
-    initial = rules.initial_preferences(legacy_rng(0), net.size, 2)
+    initial = rules.initial_preferences(legacy_rng(3), net.size, 2)
     ghost, sim, *_ = run_consensus_sim(
-        pl, ConsensusParams(decisions=2, leader_beat=0), seed=0, initial=initial
+        pl, ConsensusParams(decisions=2, leader_beat=0), seed=3, initial=initial
     )
     assert ghost["stop_reason"] == "stalled" and not ghost["agreement"]
     followers = _ghost_followers(sim, pl.graph)
     assert followers, "the stall should be a ghost claim"
-    # (here 51 robots of one decision against 49, and its ghost followers count it 100)
+    # (here a pocket of 24 robots against 76, and its ghost followers count it 100)
     assert max(sim.protocols[i].tree.report.size for i in followers) == net.size
-    summary, sim, *_ = run_consensus_sim(pl, ConsensusParams(decisions=2), seed=0, initial=initial)
+    summary, sim, *_ = run_consensus_sim(pl, ConsensusParams(decisions=2), seed=3, initial=initial)
     _check(summary, net.size)
     assert not _ghost_followers(sim, pl.graph)
