@@ -149,12 +149,14 @@ class ConsensusParams:
         every neighbour (a flip is the news that moves a boundary; a robot beside quiet
         neighbours would otherwise wait for its next tick).
     group_push : float
-        A robot whose group report changed sends it no later than this many seconds after
-        its last message (then at once, or by a timer), instead of at its next update or
-        tick: sizes travel at nearly message speed, at most one extra send per gap. 0 = off.
-        (Half a period measured +25-45 % messages against off and first agreement at d = 2
-        3.7 / 8.0 / 11.1 / 12.3 periods against 4.6 / 10.4 / 11.8 / 11.5 on 30-1, 100-1,
-        500-1 and a generated 400-robot network; a quarter period cost more for no gain.)
+        A robot whose neighbour's group report changed recomputes its own and, if it
+        changed (the leader's beat included), sends it this many seconds after its last
+        message at the latest (by a timer), instead of at its next update or tick: sizes
+        and beats travel at nearly message speed, at most one recomputation and one extra
+        send per gap. 0 = off. (Half a period: at d = 2 first agreement 4.0 / 7.4 / 11.2
+        periods on 30-1, 100-1 and 500-1, against 5.5 / 8.7 / 15.3 with none of beats,
+        flips, pushes and the lower quorum, for 41-45 % more messages; a quarter period cost
+        more for no gain.)
     part_quiet : float
         A wave that reached no majority of N commits only if no robot in it presumed a
         neighbour crashed, or took one back, for this long (seconds): its part is cut
@@ -407,7 +409,7 @@ class ConsensusRobot(Protocol):
                 self._frozen_wave = NO_WAVE
         if rep is not old and self._push_gap > 0.0:
             self._push(ctx)
-        elif moved:
+        if moved:
             if self._eager_groups:
                 if self._refresh_tree():
                     self._broadcast(ctx)  # sizes travel at message speed, not tick speed

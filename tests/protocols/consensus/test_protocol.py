@@ -315,12 +315,13 @@ def test_a_deferred_vote_turns_no_after_patience_or_an_abort():
 
 @pytest.mark.parametrize(
     ("crash_at", "seed"),
-    [(0.0, 0), (0.3, 2), (0.8, 1)],  # before speaking; mid-wave (all frozen for it); later
+    [(0.0, 0), (0.3, 2), (0.6, 1)],  # before speaking; mid-wave (all frozen for it); later
 )
 def test_the_next_leader_takes_over_when_the_first_root_crashes(crash_at, seed):
     # robot 0 leads waves while it lives. At 0.0 s it never speaks (its neighbours
     # presume it crashed after `silence`); with seed 2 it crashes at 0.3 s just after
-    # starting a wave that froze every yes-voter; with seed 1 at 0.8 s before the commit.
+    # starting a wave that froze every yes-voter; with seed 1 at 0.6 s, after the swarm
+    # agreed (0.52 s) and before its wave decided (0.68 s without the crash).
     # In each case the next leader (robot 1) starts a newer wave and every live robot
     # commits one decision.
     from swarm_des.config import Crash, FaultConfig
@@ -639,13 +640,15 @@ def test_a_partition_longer_than_the_silence_leaves_one_decision_per_part(loss):
 
 
 def test_a_partition_that_heals_before_any_part_decides_ends_in_one_decision():
-    # cut off at 0.5 s, presumed crashed after the silence time-out (about 3.5 s), healed at
-    # 4.5 s: before part_quiet ran out, so no part decided alone; the robots take each
-    # other back and the whole swarm decides once
+    # cut in halves at 0.5 s (neither side a majority), presumed crashed after the silence
+    # time-out (about 3.5 s), healed at 4.5 s: before part_quiet ran out, so no part
+    # decided alone; the robots take each other back and the whole swarm decides once.
+    # (A 20-robot side is a majority and may decide during the cut: the other 10 then
+    # adopt its decision after the heal.)
     from swarm_des.config import FaultConfig, Partition
 
     pl = place_network(load_network("30-1"))
-    cut = Partition(robots=_split_by_x(pl, 10), start=0.5, end=4.5)
+    cut = Partition(robots=_split_by_x(pl, 15), start=0.5, end=4.5)
     cfg = pl.swarm_config(awake=True, faults=FaultConfig(partitions=(cut,)))
     summary, _, result, _ = run_consensus_sim(pl, ConsensusParams(decisions=3), seed=1, config=cfg)
     _check(summary, 30)
@@ -763,35 +766,22 @@ def test_a_part_that_cannot_decide_adopts_the_other_parts_decision_when_the_cut_
     assert "part" not in {e.kind for e in result.trace}
 
 
-def _ghost_followers(sim, network) -> list[int]:
-    """Robots whose group tree follows a leader outside their same-decision component (as
-    the observer sees the ``network`` graph): followers of a ghost claim."""
-    import networkx as nx
-
-    robots = sim.protocols
-    graph = nx.Graph(e for e in network.edges if robots[e[0]].decision == robots[e[1]].decision)
-    graph.add_nodes_from(range(len(robots)))
-    comp = {i: k for k, part in enumerate(nx.connected_components(graph)) for i in part}
-    return [r.me for r in robots if comp[r.tree.report.leader] != comp[r.me]]
-
-
+@pytest.mark.slow
 def test_a_pocket_cut_off_from_its_leader_drops_the_ghost_claim():
-    # found by a hunt over generated networks (generate_network(100, 2), d = 2, seed 3):
-    # without leader beats a pocket of robots keeps following a leader that the robots
-    # between them left; with reports pushed at message speed its size counts up to N,
-    # it outweighs every neighbour and the run stalls. With beats the claim dies in a few
-    # ticks, the pocket counts itself as it is and is won over, or wins.
-    net = generate_network(100, 2)
+    # generate_network(400, 2), d = 2, seed 0: without leader beats a pocket of 16 robots
+    # keeps following a leader that the robots between them left; it counts its size up to
+    # N (400 against the 384 around it), outweighs every neighbour and holds for 2 s, until
+    # the stalemate rule ends it (first agreement 65 periods; with every report change
+    # sent at once, eager_groups, the pocket held for good: the stalemate rule sides with
+    # the larger estimate, and it was the ghost's). With beats the claim dies in a few
+    # ticks and the pocket is won over at once.
+    net = generate_network(400, 2)
     pl = place_network(net)
-    initial = rules.initial_preferences(legacy_rng(3), net.size, 2)
-    ghost, sim, *_ = run_consensus_sim(
-        pl, ConsensusParams(decisions=2, leader_beat=0), seed=3, initial=initial
+    initial = rules.initial_preferences(legacy_rng(0), net.size, 2)
+    ghost, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=2, leader_beat=0), seed=0, initial=initial
     )
-    assert ghost["stop_reason"] == "stalled" and not ghost["agreement"]
-    followers = _ghost_followers(sim, pl.graph)
-    assert followers, "the stall should be a ghost claim"
-    # (here a pocket of 24 robots against 76, and its ghost followers count it 100)
-    assert max(sim.protocols[i].tree.report.size for i in followers) == net.size
-    summary, sim, *_ = run_consensus_sim(pl, ConsensusParams(decisions=2), seed=3, initial=initial)
+    summary, *_ = run_consensus_sim(pl, ConsensusParams(decisions=2), seed=0, initial=initial)
     _check(summary, net.size)
-    assert not _ghost_followers(sim, pl.graph)
+    assert summary["first_agreement_periods"] < 20
+    assert ghost["first_agreement_periods"] > 3 * summary["first_agreement_periods"]
