@@ -148,6 +148,12 @@ class ConsensusParams:
         Update at once when a neighbour's decision changes, without waiting for news from
         every neighbour (a flip is the news that moves a boundary; a robot beside quiet
         neighbours would otherwise wait for its next tick).
+    flip_gap : float
+        At most one such update per this many seconds. Unbounded, flips fed flips at
+        message speed: on a near-complete 43-robot network with d = 10 and a constant
+        latency (a case Hypothesis drew), flat distributions flipped their argmax on nearly
+        every update, every flip set 38 neighbours updating, the decision epochs churned
+        so fast that no group grew past size 1, and 0.3 s cost 24,000 messages.
     group_push : float
         A robot whose neighbour's group report changed recomputes its own and, if it
         changed (the leader's beat included), sends it this many seconds after its last
@@ -187,6 +193,7 @@ class ConsensusParams:
     leader_beat: int = 3
     update_on_flip: bool = True
     group_push: float = 0.025
+    flip_gap: float = 0.025
 
     def __post_init__(self) -> None:
         check_fields(
@@ -196,7 +203,7 @@ class ConsensusParams:
             positive=("rto", "wave_fallback"),
             non_negative=(
                 "fresh", "wave_backoff", "patience", "silence", "tie_patience", "part_quiet",
-                "group_push",
+                "group_push", "flip_gap",
             ),
             fractions=("wave_quorum",),
             flags=(
@@ -253,6 +260,7 @@ class ConsensusRobot(Protocol):
         self._eager_update = params.eager_update
         self._beats = params.leader_beat > 0
         self._flip_update = params.update_on_flip
+        self._flip_at = -math.inf  # when a neighbour's flip last made us update
         self._push_gap = params.group_push
         self._last_sent = -math.inf
         self._sent_report: GroupReport | None = None
@@ -426,7 +434,14 @@ class ConsensusRobot(Protocol):
             news = self._news
             if news:  # (need > 0 and news >= need imply news > 0: test the cheap part first)
                 need = len(self.neighbours) - len(fixed)
-                flip = self._flip_update and old is not None and rep.decision != old.decision
+                flip = (
+                    self._flip_update
+                    and old is not None
+                    and rep.decision != old.decision
+                    and ctx.now - self._flip_at >= self.params.flip_gap
+                )
+                if flip:
+                    self._flip_at = ctx.now
                 if need > 0 and (news >= need or flip):
                     version = self.version
                     self._update(ctx)  # a full round of news: no reason to wait for the tick

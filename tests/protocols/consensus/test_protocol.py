@@ -768,20 +768,26 @@ def test_a_part_that_cannot_decide_adopts_the_other_parts_decision_when_the_cut_
 
 @pytest.mark.slow
 def test_a_pocket_cut_off_from_its_leader_drops_the_ghost_claim():
-    # generate_network(400, 2), d = 2, seed 0: without leader beats a pocket of 16 robots
+    # generate_network(400, 2), d = 2, seed 0, every report change sent at once
+    # (eager_groups) on the earlier schedule: without leader beats a pocket of 16 robots
     # keeps following a leader that the robots between them left; it counts its size up to
-    # N (400 against the 384 around it), outweighs every neighbour and holds for 2 s, until
-    # the stalemate rule ends it (first agreement 65 periods; with every report change
-    # sent at once, eager_groups, the pocket held for good: the stalemate rule sides with
-    # the larger estimate, and it was the ghost's). With beats the claim dies in a few
-    # ticks and the pocket is won over at once.
+    # N (400 against the 384 around it), outweighs every neighbour, the stalemate rule
+    # sides with it (the larger estimate) and the run stalls. With beats the claim dies in
+    # a few ticks and the pocket is won over. (The default schedule's faster flips and
+    # pushes win this pocket over before it matters; the beats are for the pockets they
+    # do not reach in time.)
     net = generate_network(400, 2)
     pl = place_network(net)
     initial = rules.initial_preferences(legacy_rng(0), net.size, 2)
+    old = {
+        "eager_groups": True, "group_push": 0.0, "update_on_flip": False,
+        "wave_quorum": 0.9, "wave_backoff": 0.3,
+    }  # fmt: skip
     ghost, *_ = run_consensus_sim(
-        pl, ConsensusParams(decisions=2, leader_beat=0), seed=0, initial=initial
+        pl, ConsensusParams(decisions=2, leader_beat=0, **old), seed=0, initial=initial
     )
-    summary, *_ = run_consensus_sim(pl, ConsensusParams(decisions=2), seed=0, initial=initial)
+    assert ghost["stop_reason"] == "stalled" and not ghost["agreement"]
+    summary, *_ = run_consensus_sim(
+        pl, ConsensusParams(decisions=2, **old), seed=0, initial=initial
+    )
     _check(summary, net.size)
-    assert summary["first_agreement_periods"] < 20
-    assert ghost["first_agreement_periods"] > 3 * summary["first_agreement_periods"]
