@@ -161,7 +161,7 @@ class ConsensusParams:
         and beats travel at nearly message speed, at most one recomputation and one extra
         send per gap. 0 = off. (Half a period: at d = 2 first agreement 4.3 / 9.1 / 11.5
         periods on 30-1, 100-1 and 500-1, against 5.5 / 8.7 / 15.3 with none of beats,
-        flips, pushes and the lower quorum, for 36-41 % more messages; a quarter period cost
+        flips, pushes and the lower quorum, for 36-40 % more messages; a quarter period cost
         more for no gain.)
     part_quiet : float
         A wave that reached no majority of N commits only if no robot in it presumed a
