@@ -260,6 +260,7 @@ class ConsensusRobot(Protocol):
         self._eager_update = params.eager_update
         self._beats = params.leader_beat > 0
         self._flip_update = params.update_on_flip
+        self._flip_gap = params.flip_gap  # (read on every state message, as the flags above)
         self._flip_at = -math.inf  # when a neighbour's flip last made us update
         self._push_gap = params.group_push
         self._last_sent = -math.inf
@@ -341,8 +342,10 @@ class ConsensusRobot(Protocol):
         for j in self.silence.silent(self.neighbours, ctx.now):
             self._drop(ctx, j)
         if self._beats and isinstance(self.tree, GroupTree):
+            # (tick's answer covers our own report only: a neighbour's new beat does not mark
+            # the tree either, see _on_state, so the tree is recomputed on every tick)
             self.tree.tick()
-            self._tree_dirty = True  # our beat grew, or our neighbours' beats may have
+            self._tree_dirty = True
         self._refresh_tree()
         self._update(ctx)
         if self.wave.awaiting_vote:
@@ -438,7 +441,7 @@ class ConsensusRobot(Protocol):
                     self._flip_update
                     and old is not None
                     and rep.decision != old.decision
-                    and ctx.now - self._flip_at >= self.params.flip_gap
+                    and ctx.now - self._flip_at >= self._flip_gap
                 )
                 if flip:
                     self._flip_at = ctx.now
