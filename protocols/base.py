@@ -124,10 +124,15 @@ class MissionMemory(t.Protocol):
 
     ``-1`` means "not learnt yet". ``plan`` is the mission's plan (stage parameters and the
     shape options' ``targets``); ``finish(**learnt)`` ends a stage that ends by its own wave,
-    storing what it learnt (``left``, ``right``, ``order``, ``role``, ``size``).
+    storing what it learnt (``left``, ``right``, ``order``, ``role``, ``size``). ``index``
+    is the stage's index in the plan; ``shared`` the run's store of message contents that
+    robots share by reference (one dict for the whole run; a robot reads from it only what
+    it was sent).
     """
 
     plan: Any
+    index: int
+    shared: dict[str, Any]
     robot_id: int
     seed_robot: bool
     decision: int

@@ -318,6 +318,11 @@ class MissionRobot(Protocol):
     plan : MissionPlan
     robot : int
         This robot's id (only to know whether it is an aggregation seed).
+    shared : dict, optional
+        The run's store of immutable message contents that robots share by reference
+        rather than copy, one dict for every robot of the run (:func:`mission_factory`
+        makes it): the ``roles`` stage keeps its :class:`~protocols.roles.messages.ClaimLedger`
+        there. A robot reads from it only what it was sent.
 
     Attributes (observer-readable)
     ----------
@@ -329,8 +334,9 @@ class MissionRobot(Protocol):
         What the robot has learnt so far (-1 = not yet).
     """
 
-    def __init__(self, plan: MissionPlan, robot: int) -> None:
+    def __init__(self, plan: MissionPlan, robot: int, shared: dict[str, Any] | None = None) -> None:
         self.plan = plan
+        self.shared: dict[str, Any] = {} if shared is None else shared
         self.wraps = plan.envelopes()
         self._stage_of = {w: k for k, w in enumerate(self.wraps)}
         self.seed_robot = robot in plan.seeds
@@ -547,8 +553,10 @@ class MissionRobot(Protocol):
 def mission_factory(plan: MissionPlan) -> Any:
     """``factory(robot_id)`` for :class:`~swarm_des.simulation.Simulation`."""
 
+    shared: dict[str, Any] = {}  # one per run: see MissionRobot
+
     def factory(i: int) -> MissionRobot:
-        return MissionRobot(plan, i)
+        return MissionRobot(plan, i, shared)
 
     return factory
 

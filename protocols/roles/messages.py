@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Claim", "ClaimBatch", "Down", "Entry", "Final", "SeqDigest"]
+__all__ = ["Claim", "ClaimBatch", "ClaimLedger", "Down", "Entry", "Final", "SeqDigest"]
 
 #: One entry of a view, and of a batch: ``(source, seq, role, value)``, robot ``source``
 #: holds ``role`` with preference ``value`` (its ``seq``-th claim). The claimant makes the
@@ -79,3 +79,38 @@ class Down:
     takes the finality waves over. Each robot relays it once, when it learns something new."""
 
     robots: tuple[int, ...]
+
+
+class ClaimLedger:
+    """Every claim of one role assignment, kept once and shared by reference.
+
+    A claim is made once by its claimant and never changes, so every view and every relayed
+    copy of it can hold the same tuple. A view therefore keeps only the sequence number of
+    each source's claim (which it keeps anyway, for digests) and finds the claim here by
+    ``(source, seq)``: the pointer per view entry it saves is 8 B of the ``N * N`` (0.8 GB
+    at 10,000 robots; issue 14). The claimant publishes each claim as it makes it; a robot
+    looks up only a ``(source, seq)`` it was sent, so the ledger is the run's copy of the
+    messages' contents and tells no robot anything it was not told. One ledger per role
+    assignment (per run, or per roles stage of a mission), shared by all its robots.
+    """
+
+    __slots__ = ("by_source",)
+
+    def __init__(self) -> None:
+        #: ``by_source[s][q]``: robot ``s``'s ``q``-th claim (grown by :meth:`reserve`)
+        self.by_source: list[list[Entry]] = []
+
+    def reserve(self, n: int) -> None:
+        """Make room for sources ``0..n-1`` (every robot calls it with the run's N)."""
+        while len(self.by_source) < n:
+            self.by_source.append([])
+
+    def publish(self, entry: Entry) -> None:
+        """Add ``entry``, its source's next claim (its sequence number must be the next)."""
+        claims = self.by_source[entry[0]]
+        if entry[1] != len(claims):
+            raise ValueError(
+                f"claim ledger: robot {entry[0]}'s claim {entry[1]} published out of turn "
+                f"(it has published {len(claims)}); one ledger serves one role assignment"
+            )
+        claims.append(entry)

@@ -70,10 +70,19 @@ from protocols.blocks.announce import Announce
 from protocols.blocks.echo_wave import EchoWave
 from protocols.blocks.reliable import ReliableLinks
 from protocols.blocks.silence import SilenceWatch
-from protocols.roles.messages import Claim, ClaimBatch, Down, Entry, Final, SeqDigest
+from protocols.roles.messages import Claim, ClaimBatch, ClaimLedger, Down, Entry, Final, SeqDigest
 from swarm_des.validate import check_fields
 
-__all__ = ["Claim", "ClaimBatch", "Down", "Final", "RolesParams", "RolesRobot", "SeqDigest"]
+__all__ = [
+    "Claim",
+    "ClaimBatch",
+    "ClaimLedger",
+    "Down",
+    "Final",
+    "RolesParams",
+    "RolesRobot",
+    "SeqDigest",
+]
 
 _Split = tuple[tuple[int, ...], tuple[int, ...]]
 
@@ -146,23 +155,20 @@ _UNKNOWN: Entry = (-1, -1, -1, 0.0)
 
 #: Sequence numbers in views and digests (a robot's claims: 1 + its yields).
 _SEQ = np.int32
+#: ... held in 2 B while they are short: a robot's 32,768th claim widens its view (_widen_seq)
+_NARROW_SEQ = "h"
 #: "Not heard of" in 1-byte hop tables; real hop counts stay below it (see _widen_hops).
 _NARROW_UNKNOWN = 255
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
-class _NeverLower:
-    """The hop counts of a sender that is not a neighbour: none is ever lowered (it is -1
-    for every source), so the merge keeps no table for it."""
-
-    __slots__ = ()
-
-    def __getitem__(self, s: int) -> int:
-        return -1
-
-
-_NEVER_LOWER = _NeverLower()
+def _mask_type(bits: int) -> str | None:
+    """The smallest unsigned array type holding ``bits`` bits (None: Python ints)."""
+    for code in "BHIQ":
+        if array(code).itemsize * 8 >= bits:
+            return code
+    return None
 
 
 class RolesRobot(Protocol):
@@ -173,6 +179,10 @@ class RolesRobot(Protocol):
     params : RolesParams
     preferences : array_like, optional
         ``pref[r]`` for every role (default: uniform draws from the robot's stream).
+    claims : ClaimLedger
+        The run's ledger of claims, one shared by every robot of this role assignment
+        (:func:`protocols.roles.run.run_roles_sim` and the mission's ``roles`` stage make
+        it): the view keeps each source's sequence number and finds the claim there.
 
     Attributes
     ----------
@@ -187,10 +197,13 @@ class RolesRobot(Protocol):
 
     Notes
     -----
-    The view is a list of :data:`Entry` tuples, one per source, which the per-entry merges
-    read and replace (a batch holds a few entries, where numpy's per-call cost dominates).
-    ``seq`` mirrors their sequence numbers as the numpy array that digests and anti-entropy
-    compare whole; ``role`` is built from the view when asked for.
+    The view is the sequence number of every source's claim (an ``int16`` array, ``int32``
+    once a claim numbered past 32,767 arrives, that the per-entry merges read and write one
+    by one, and digests and anti-entropy compare whole through ``seq``); the claim itself,
+    an :data:`Entry` made once by its claimant, is found in the shared
+    :class:`ClaimLedger` by source and sequence number. ``role`` is built from the view
+    when asked for. Where every neighbour stands from every source is two bits a
+    neighbour (``_nb_state``: closer, level or farther than us).
 
     Relay queues are per neighbour. An entry accepted from ``j`` is queued only for the
     neighbours that do not hear ``j``; a copy of an entry we already hold, relayed by ``j``,
@@ -198,8 +211,11 @@ class RolesRobot(Protocol):
     on its way, from ``j``'s flush).
     """
 
-    def __init__(self, params: RolesParams, preferences: Any = None) -> None:
+    def __init__(
+        self, params: RolesParams, preferences: Any = None, claims: ClaimLedger | None = None
+    ) -> None:
         self.params = params
+        self.claims = claims
         self._pref = None if preferences is None else np.asarray(preferences, dtype=float)
         self._pref_stream: tuple[type, dict[str, Any], int] | None = None
         self.neighbours: tuple[int, ...] = ()
@@ -216,7 +232,8 @@ class RolesRobot(Protocol):
         self.news = Announce()  # the final assignment, told to every neighbour
         self._period = 0.0  # the control period, and the digests' (set at start)
         self._gossip_every = 0.0
-        self._view: list[Entry] = []
+        self._ledger: list[list[Entry]] = []  # claims.by_source: [source][seq]
+        self._seq = array(_NARROW_SEQ)  # the view: every source's claim's sequence number
         self._their_nbs: dict[int, tuple[int, ...]] = {}  # from digests
         # per sender: (our neighbours that do not hear it, those that do), for its relay
         # batches and for its anti-entropy answers
@@ -243,13 +260,19 @@ class RolesRobot(Protocol):
             pref = ctx.rng.random(n)  # the same draws, and the stream moves on as before
         else:
             pref = self._pref
-        self._view = [_UNKNOWN] * n
+        if self.claims is None:
+            raise ValueError(
+                f"robot {me}: RolesRobot needs its run's claim ledger, one ClaimLedger shared "
+                "by every robot of the role assignment (claims=...; run_roles_sim makes it)"
+            )
+        self.claims.reserve(n)
+        self._ledger = self.claims.by_source
         # A run holds N * N entries of every per-source table, so each costs as few bytes
-        # as it can (issue 14: 10,000 robots hold 10^8): the view is one pointer a source
-        # (to the claimant's shared Entry), sequence numbers 4 B, counts 2 B, hop counts
-        # 1 B while they are short. Arrays rather than lists: no object per slot, and the
-        # cyclic garbage collector does not scan them.
-        self.seq = np.full(n, -1, dtype=_SEQ)
+        # as it can (issue 14: 10,000 robots hold 10^8): the view is a sequence number a
+        # source (the claim is in the shared ledger), counts 2 B, sequence numbers and hop
+        # counts 2 B and 1 B while they are short. Arrays rather than lists: no object per
+        # slot, and the cyclic garbage collector does not scan them.
+        self._seq = array(_NARROW_SEQ, [-1]) * n
         small = "H" if n + 1 <= 0xFFFF else "l"
         self._count = array(small, [0]) * n  # claimants of every role in the view
         self._ones = 0  # roles with exactly one claimant (n: the view is a permutation)
@@ -258,18 +281,31 @@ class RolesRobot(Protocol):
         self._unknown = min(n + 1, _NARROW_UNKNOWN)
         self._narrow = n + 1 > _NARROW_UNKNOWN  # whether a deep network must widen them
         self._hop_type = small
-        unknown = array("B", [self._unknown]) * n
-        self._dist = array("B", unknown)  # our hops from every source, learned from copies
+        self._dist = array("B", [self._unknown]) * n  # our hops from every source (copies)
         self._dist[me] = 0
-        self._nb_dist = {k: array("B", unknown) for k in self.neighbours}
+        # Where each neighbour stands from every source, relative to us, as the copies it
+        # sent tell: one hop closer, level, or farther (or not heard of). Relaying needs no
+        # more than that, and the lowest hop count a neighbour announced is never below
+        # ours minus one, so the three cases are all there are: two bits a neighbour and
+        # source ("near": closer or level, bit i; "closer": bit m + i), m + m bits a source
+        # (2 B for up to 8 neighbours) rather than a 1-byte hop table per neighbour.
+        m = len(self.neighbours)
+        self._nb_m = m
+        self._nb_bits = {
+            k: (1 << i, (1 << i) | (1 << (m + i))) for i, k in enumerate(self.neighbours)
+        }
+        code = _mask_type(2 * m)
+        self._nb_state: Any = [0] * n if code is None else array(code, [0]) * n
         self._pending = {k: set() for k in self.neighbours}  # relay queue per neighbour
         # the sources accepted in the last ``settle`` seconds, as (time, sources) in time
-        # order (the merge's own lists; older ones are dropped at each digest): an answer
-        # offers the newer entries not found here. A time per source would cost 8 B per
-        # view entry; this holds only the young ones.
+        # order (the merge's own lists; older ones are dropped at each merge and digest):
+        # an answer offers the newer entries not found here. A time per source would cost
+        # 8 B per view entry; this holds only the young ones.
         self._recent: deque[tuple[float, list[int]]] = deque()
         r0 = int(np.argmax(pref))
-        self._set_entry((me, 0, r0, float(pref[r0])), ctx.now)
+        claim = (me, 0, r0, float(pref[r0]))
+        self.claims.publish(claim)
+        self._set_entry(claim, ctx.now)
         ctx.set_state(f"r{r0}")
         self._announce(ctx)
         # The periodic work runs on timers, at the pace each part needs: a digest every
@@ -288,6 +324,21 @@ class RolesRobot(Protocol):
             self._arm_pulse(ctx)
 
     @property
+    def seq(self) -> np.ndarray:
+        """The sequence number of every robot's claim in the view (-1 unknown), as an
+        array sharing the view's memory (``int16``; ``int32`` once widened)."""
+        return np.frombuffer(self._seq, dtype=np.dtype(self._seq.typecode))
+
+    def _widen_seq(self) -> None:
+        """Hold sequence numbers in 4 B from now on (a claim numbered 32,768 or more)."""
+        self._seq = array("i", self._seq)
+
+    def _entry(self, s: int) -> Entry:
+        """The view's claim of source ``s`` (``_UNKNOWN`` before any was heard of)."""
+        q = self._seq[s]
+        return self._ledger[s][q] if q >= 0 else _UNKNOWN
+
+    @property
     def pref(self) -> np.ndarray | None:
         """``pref[r]`` for every role (None before the start when drawn from the stream)."""
         if self._pref is not None or self._pref_stream is None:
@@ -301,10 +352,15 @@ class RolesRobot(Protocol):
     def role(self) -> np.ndarray:
         """The role of every robot in the view (-1 unknown or released), as a new array
         (for observers: the protocol itself reads the view)."""
-        role = np.array([e[2] for e in self._view], dtype=np.int64)
+        role = np.array([self._entry(s)[2] for s in range(len(self._seq))], dtype=np.int64)
         if self._down:
             role[list(self._down)] = -1  # released: a robot down holds no role
         return role
+
+    def role_of(self, s: int) -> int:
+        """The role of robot ``s`` in the view (-1 unknown or released), without building
+        the whole view as :attr:`role` does."""
+        return -1 if s in self._down else self._entry(s)[2]
 
     def _widen_hops(self) -> None:
         """Widen the 1-byte hop tables before a hop count of 254 or more is stored: the
@@ -316,7 +372,6 @@ class RolesRobot(Protocol):
             return array(kind, [new if h == old else h for h in table])
 
         self._dist = widen(self._dist)
-        self._nb_dist = {k: widen(t) for k, t in self._nb_dist.items()}
         self._unknown, self._narrow = new, False
 
     @property
@@ -325,13 +380,17 @@ class RolesRobot(Protocol):
         return frozenset(self._down)
 
     def _set_entry(self, entry: Entry, now: float) -> None:
-        """Put ``entry`` in the view (the slow path of :meth:`_merge`, which inlines it)."""
+        """Put ``entry`` in the view (the slow path of :meth:`_merge`, which inlines it);
+        it is in the ledger already (our own claims are published first)."""
         s, q, r = entry[0], entry[1], entry[2]
         counted = s not in self._down  # a released claim is kept but not counted
         if counted:
-            self._uncount(self._view[s][2])
-        self._view[s] = entry
-        self.seq[s] = q
+            self._uncount(self._entry(s)[2])
+        try:
+            self._seq[s] = q
+        except OverflowError:
+            self._widen_seq()
+            self._seq[s] = q
         self._recent.append((now, [s]))
         if counted:
             c = self._count[r]
@@ -362,15 +421,16 @@ class RolesRobot(Protocol):
             ctx.set_timer("flush", self.params.batch)
 
     def _claim(self, s: int) -> Claim:
-        _, q, r, v = self._view[s]
+        _, q, r, v = self._entry(s)
         return Claim(s, r, v, q, self._dist[s])
 
     def _batch(self, srcs: list[int], answer: bool = False) -> ClaimBatch:
+        ledger, seq = self._ledger, self._seq
         if len(srcs) == 1:
             s = srcs[0]
-            return ClaimBatch((self._view[s],), (self._dist[s],), answer)
-        pick = itemgetter(*srcs)  # one C call per column
-        return ClaimBatch(pick(self._view), pick(self._dist), answer)
+            return ClaimBatch((ledger[s][seq[s]],), (self._dist[s],), answer)
+        entries = tuple([ledger[s][seq[s]] for s in srcs])  # every source is known
+        return ClaimBatch(entries, itemgetter(*srcs)(self._dist), answer)
 
     def on_timer(self, ctx: Context, name: str, data: Any) -> None:
         if name == "flush":
@@ -384,7 +444,6 @@ class RolesRobot(Protocol):
     def _flush(self, ctx: Context) -> None:
         """Send every neighbour the batch collected for it."""
         gradient = self.params.relay == "gradient"
-        dist = self._dist
         for k in self.neighbours:
             queue = self._pending[k]
             if not queue:
@@ -392,8 +451,8 @@ class RolesRobot(Protocol):
             if gradient:
                 # what we learned while waiting may show k is no farther from a source than
                 # us (never for our own claim: k's hops from us are at least 1)
-                nd = self._nb_dist[k]
-                srcs = sorted([s for s in queue if nd[s] > dist[s]])
+                near, states = self._nb_bits[k][0], self._nb_state
+                srcs = sorted([s for s in queue if not states[s] & near])
             else:
                 srcs = sorted(queue)
             queue.clear()
@@ -436,28 +495,40 @@ class RolesRobot(Protocol):
         """Merge one claim and relay it at once if it is new; True if it was."""
         if self._narrow and hops >= _NARROW_UNKNOWN - 1:
             self._widen_hops()
-        nd = self._nb_dist.get(sender)
-        if nd is not None and hops < nd[s]:
-            nd[s] = hops
-        if hops + 1 < self._dist[s]:
-            self._dist[s] = hops + 1
-        if s == self.me or q <= self._view[s][1]:
+        self._hear_hops(sender, s, hops)
+        if s == self.me or q <= self._seq[s]:
             return False  # our own claim coming back, a duplicate or a stale copy
         self._set_entry((s, q, r, v), ctx.now)
         self._changed_at = ctx.now
         self._relay(ctx, sender, s)
-        _, _, own, mine = self._view[self.me]
+        _, _, own, mine = self._entry(self.me)
         if self.params.reference and r == own and v >= mine:
             self._yield(ctx)  # the reference tests only the incoming claim, with >=
         return True
 
+    def _hear_hops(self, sender: int, s: int, h: int) -> None:
+        """Learn from a copy of ``s``'s claim that ``sender`` is ``h`` hops from ``s``
+        (:meth:`_merge` inlines it)."""
+        near, both = self._nb_bits.get(sender, (0, 0))  # not a neighbour: only our hops
+        dist, states = self._dist, self._nb_state
+        d = dist[s]
+        if h == d:
+            states[s] |= near  # level with us (unless it was closer: then nothing changes)
+        elif h == d - 1:
+            states[s] |= both  # one hop closer
+        elif h < d - 1:
+            # we are nearer to s than we knew: our hops fall to h + 1, and the states are
+            # relative to them (those one hop closer before are level now, the rest farther)
+            states[s] = (states[s] >> self._nb_m | both) if h == d - 2 else both
+            dist[s] = h + 1
+
     def _relay(self, ctx: Context, sender: int, s: int) -> None:
         """Relay one accepted claim at once (the reference's per-claim relay)."""
-        mine = self._dist[s]
         gradient = self.params.relay == "gradient"
         msg = self._claim(s)
+        state = self._nb_state[s]
         for k in self.neighbours:
-            if k == sender or (gradient and self._nb_dist[k][s] <= mine):
+            if k == sender or (gradient and state & self._nb_bits[k][0]):
                 continue  # k is not farther from the source than we are
             ctx.send(k, msg)
 
@@ -468,37 +539,44 @@ class RolesRobot(Protocol):
         """
         if self._narrow and max(msg.hops) >= _NARROW_UNKNOWN - 1:
             self._widen_hops()  # before h + 1 would reach the 1-byte "unknown"
-        nd = self._nb_dist.get(sender)
-        me, dist, view, seq_a = self.me, self._dist, self._view, self.seq
+        # the sender's bits (0: not a neighbour of ours at the start, rare: hops only)
+        near, both = self._nb_bits.get(sender, (0, 0))
+        me, dist, ledger, seq = self.me, self._dist, self._ledger, self._seq
+        states, m = self._nb_state, self._nb_m
         count, ones = self._count, self._ones
         down = self._down
         accepted: list[int] = []
         known: list[int] = []  # entries we hold already, in the same version
-        if nd is None:  # not a neighbour of ours at the start (rare): no hop counts kept
-            for entry, h in zip(msg.entries, msg.hops, strict=True):
-                if h + 1 < dist[entry[0]]:
-                    dist[entry[0]] = h + 1
-            nd = _NEVER_LOWER
         for entry, h in zip(msg.entries, msg.hops, strict=True):
             s, q, r, _ = entry
-            if h < nd[s]:
-                nd[s] = h
-                # dist[s] <= nd[s] + 1 holds for every neighbour (both fall together), so
-                # our own hops can only fall when the sender's do: one test per duplicate
-                if h < dist[s] - 1:
+            d = dist[s]
+            if h <= d:  # (_hear_hops inlined; a copy from farther changes nothing)
+                if h == d:
+                    w = states[s]
+                    if not w & near:
+                        states[s] = w | near
+                elif h == d - 1:
+                    w = states[s]
+                    if w & both != both:
+                        states[s] = w | both
+                else:
+                    states[s] = (states[s] >> m | both) if h == d - 2 else both
                     dist[s] = h + 1
-            old = view[s]
-            own = old[1]
+            own = seq[s]
             if q == own:
                 known.append(s)
             elif q > own and s != me:
-                view[s] = entry
-                seq_a[s] = q
+                try:
+                    seq[s] = q  # the claim is the ledger's ledger[s][q], this very entry
+                except OverflowError:  # (a try costs nothing until it raises)
+                    self._widen_seq()
+                    seq = self._seq
+                    seq[s] = q
                 accepted.append(s)
                 if down and s in down:
                     continue  # released: kept for anti-entropy, not counted
-                r_old = old[2]
-                if r_old >= 0:
+                if own >= 0:
+                    r_old = ledger[s][own][2]
                     c = count[r_old]
                     count[r_old] = c - 1
                     ones += (c == 2) - (c == 1)
@@ -516,7 +594,14 @@ class RolesRobot(Protocol):
                     queue.difference_update(known)
         if accepted:
             self._changed_at = now
-            self._recent.append((now, accepted))  # never changed after: kept as it is
+            recent = self._recent
+            recent.append((now, accepted))  # never changed after: kept as it is
+            # dropped as soon as they are ``settle`` old, not only at the next digest (which
+            # drops the same ones): the first flood accepts about N entries per robot
+            # between two digests, N * N lists' worth for the run (issue 14)
+            settled = now - self.params.settle
+            while recent and recent[0][0] <= settled:
+                recent.popleft()
             self._queue(ctx, targets, accepted)
         return accepted
 
@@ -557,7 +642,7 @@ class RolesRobot(Protocol):
         elif not self.done and self.complete:
             self.done = True
             self.final_time = ctx.now
-            ctx.record("done", role=self._view[self.me][2])
+            ctx.record("done", role=self._entry(self.me)[2])
 
     def _check(self, ctx: Context, accepted: list[int]) -> None:
         """State-based conflict test: yield if a better claim holds our role in the view.
@@ -566,27 +651,29 @@ class RolesRobot(Protocol):
         view beats ours (or we would have yielded), and a yield moves us to a role that
         nobody claims in our view, so a better claim on our role can only be a new entry.
         """
-        me, view = self.me, self._view
-        _, _, own, mine = view[me]
+        me, ledger, seq = self.me, self._ledger, self._seq
+        _, _, own, mine = ledger[me][seq[me]]
         if self._count[own] < 2 or me in self._down:
             return
         down = self._down
         for s in accepted:
-            _, _, r, v = view[s]
+            _, _, r, v = ledger[s][seq[s]]
             if r == own and rules.claim_beats(v, s, mine, me) and s not in down:
                 self._yield(ctx)
                 return
 
     def _yield(self, ctx: Context) -> None:
         me = self.me
-        _, q, own, _ = self._view[me]
+        _, q, own, _ = self._entry(me)
         taken = np.array(self._count) > 0
         taken[own] = True  # our own role is not free to move to
         pref = self.pref
         new = rules.best_free_role(pref, taken)
         if new < 0:
             return  # cannot happen with N roles for N robots; keep the claim
-        self._set_entry((me, q + 1, new, float(pref[new])), ctx.now)
+        claim = (me, q + 1, new, float(pref[new]))
+        self.claims.publish(claim)
+        self._set_entry(claim, ctx.now)
         self.yields += 1
         self._changed_at = ctx.now
         ctx.set_state(f"r{new}")
@@ -632,7 +719,10 @@ class RolesRobot(Protocol):
     def _digest_bytes(self) -> bytes:
         # made afresh (a few microseconds for 10,000 robots) rather than kept: a copy per
         # robot would cost 4 B per view entry
-        return self.seq.tobytes()
+        seq = self._seq
+        if seq.typecode == "i":
+            return seq.tobytes()
+        return np.frombuffer(seq, dtype=np.int16).astype(_SEQ).tobytes()  # int32 on the air
 
     def _drop(self, ctx: Context, j: int) -> None:
         """Presume neighbour j crashed: stop relaying to it and waiting for it."""
@@ -683,7 +773,7 @@ class RolesRobot(Protocol):
         if not new or self.params.reference:
             return
         for j in new:
-            self._uncount(self._view[j][2])  # before it joins _down: it was counted
+            self._uncount(self._entry(j)[2])  # before it joins _down: it was counted
             self._down.add(j)
         self._changed_at = ctx.now  # the view changed: the root waits for quiet again
         if self.me in new:
@@ -720,7 +810,7 @@ class RolesRobot(Protocol):
         two views with the same numbers and the same released robots hold the same roles.
         """
         down = np.array(sorted(self._down), dtype=_SEQ).tobytes() if self._down else b""
-        return zlib.crc32(self.seq.tobytes() + down)
+        return zlib.crc32(self._digest_bytes() + down)
 
     def _maybe_start_wave(self, ctx: Context) -> None:
         p = self.params
@@ -761,7 +851,7 @@ class RolesRobot(Protocol):
             self._next_wave = ctx.now + self.params.wave_backoff
 
     def _finish(self, ctx: Context) -> None:
-        own = -1 if self.me in self._down else self._view[self.me][2]  # -1: excluded
+        own = -1 if self.me in self._down else self._entry(self.me)[2]  # -1: excluded
         self.final = True
         self.final_time = ctx.now
         if self._down:  # the live robots hold N - d roles: say which robots are out

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from protocols.roles.protocol import RolesParams, RolesRobot
+from protocols.roles.protocol import ClaimLedger, RolesParams, RolesRobot
 from swarm_des.config import SwarmConfig
 from swarm_des.networks import Placement
 from swarm_des.resources import check_memory
@@ -49,16 +49,17 @@ def check_assignment(
     n = len(robots)
     alive = live if live is not None else [True] * n
     # a robot that crashed before it started (me = -1) never claimed a role: -1
-    own = np.array([int(r.role[r.me]) if r.me >= 0 else -1 for r in robots])
-    views = [r.role for r, a in zip(robots, alive, strict=True) if a]
+    own = np.array([r.role_of(r.me) if r.me >= 0 else -1 for r in robots])
+    live_robots = [r for r, a in zip(robots, alive, strict=True) if a]
     held = own.copy()
     dead = [i for i, a in enumerate(alive) if not a]
-    if views and dead:
-        held[dead] = views[0][dead]  # as the live robots see them (released: -1)
+    if live_robots and dead:
+        held[dead] = live_robots[0].role[dead]  # as the live robots see them (released: -1)
     counts = np.bincount(held[held >= 0], minlength=n)
     everyone = all(held[i] >= 0 for i, a in enumerate(alive) if a)
     bijection = bool(everyone and (counts <= 1).all() and counts.sum() == (held >= 0).sum())
-    consistent = all((v == held).all() for v in views)
+    # one view at a time: all N views at once would be N * N int64s (0.8 GB at 10,000)
+    consistent = all((r.role == held).all() for r in live_robots)
     return bijection, consistent, int((counts > 1).sum())
 
 
@@ -94,8 +95,10 @@ def run_roles_sim(
     cfg = config if config is not None else placement.swarm_config(awake=True)
     check_memory("roles: view entries (N * N)", cfg.robots**2, BYTES_PER_VIEW_ENTRY)
 
+    claims = ClaimLedger()  # one per run: every robot's view finds the claims there
+
     def factory(i: int) -> RolesRobot:
-        return RolesRobot(params, None if preferences is None else preferences[i])
+        return RolesRobot(params, None if preferences is None else preferences[i], claims)
 
     sim = Simulation(cfg, factory, seed=seed, positions=placement.positions)
 

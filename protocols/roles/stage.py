@@ -13,7 +13,7 @@ from typing import Any
 
 from protocols.base import Context, MissionMemory, StageSpec
 from protocols.blocks.stage import StageProtocol
-from protocols.roles.protocol import RolesRobot
+from protocols.roles.protocol import ClaimLedger, RolesRobot
 from protocols.roles.ring import RingRoles
 
 __all__ = ["ORDER", "RING_ROLES", "ROLES"]
@@ -24,8 +24,7 @@ def _final(protocol: Any) -> bool:
 
 
 def _take_role(protocol: Any, memory: MissionMemory, robot_id: int) -> None:
-    if protocol.role is not None:
-        memory.role = int(protocol.role[robot_id])
+    memory.role = int(protocol.role_of(robot_id))  # -1: released (presumed crashed)
 
 
 def _ring_wave(memory: MissionMemory, learnt: str) -> StageProtocol:
@@ -36,9 +35,18 @@ def _ring_wave(memory: MissionMemory, learnt: str) -> StageProtocol:
     return StageProtocol(RingRoles(memory.left, memory.right, root, got, memory.plan.reshape.rto))
 
 
+def _claims_robot(memory: MissionMemory) -> RolesRobot:
+    """The stage's robot, with the ledger its run's robots share in this stage."""
+    key = f"roles.claims@{memory.index}"  # one ledger per roles stage (cycles repeat it)
+    claims = memory.shared.get(key)
+    if claims is None:
+        claims = memory.shared[key] = ClaimLedger()
+    return RolesRobot(memory.plan.roles, claims=claims)
+
+
 ROLES = StageSpec(
     name="roles",
-    make=lambda m: RolesRobot(m.plan.roles),
+    make=_claims_robot,
     done=_final,
     harvest=_take_role,
     needs_role=True,

@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from protocols.consensus.protocol import ConsensusParams, ConsensusRobot
-from protocols.roles.protocol import RolesParams, RolesRobot
+from protocols.roles.protocol import ClaimLedger, RolesParams, RolesRobot
 from swarm_des.config import RadioConfig
 from swarm_des.networks import Placement
 from swarm_des.schedule import ScheduleSource, load_schedule, save_schedule
@@ -126,9 +126,10 @@ def roles_outcome(
     live robot knows it is final by ``until`` and at most once, and the message accounting."""
     extra = {} if faults is None else {"faults": faults}
     cfg = pl.swarm_config(awake=True, radio=radio or RadioConfig(), **extra)
+    claims = ClaimLedger()
     sim = Simulation(
         cfg,
-        lambda i: robot(params, None if preferences is None else preferences[i]),
+        lambda i: robot(params, None if preferences is None else preferences[i], claims),
         seed=seed,
         positions=pl.positions,
         schedule=schedule,

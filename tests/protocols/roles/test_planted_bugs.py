@@ -23,19 +23,19 @@ class DropConflictRelay(RolesRobot):
     """Planted bug: relays every new claim but one on its own role (the conflict)."""
 
     def _queue(self, ctx: Any, targets: tuple[int, ...], accepted: list[int]) -> None:
-        own = self._view[self.me][2]
-        super()._queue(ctx, targets, [s for s in accepted if self._view[s][2] != own])
+        own = self._entry(self.me)[2]
+        super()._queue(ctx, targets, [s for s in accepted if self._entry(s)[2] != own])
 
 
 class ValueOnlyTieBreak(RolesRobot):
     """Planted bug: a claim beats ours only by a larger value (not total: ties stay)."""
 
     def _check(self, ctx: Any, accepted: list[int]) -> None:
-        _, _, own, mine = self._view[self.me]
+        _, _, own, mine = self._entry(self.me)
         if self._count[own] < 2:
             return
         for s in accepted:
-            _, _, r, v = self._view[s]
+            _, _, r, v = self._entry(s)
             if r == own and v > mine:
                 self._yield(ctx)
                 return

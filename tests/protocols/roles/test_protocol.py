@@ -134,10 +134,10 @@ def test_the_conflict_test_on_new_entries_finds_what_a_full_scan_finds(pl30, mon
 
     def checked(self, ctx, accepted):
         me = self.me
-        _, _, own, mine = self._view[me]
+        _, _, own, mine = self._entry(me)
         better = [
             s
-            for s, (_, _, r, v) in enumerate(self._view)
+            for s, (_, _, r, v) in enumerate(map(self._entry, range(len(self.seq))))
             if s != me and r == own and rules.claim_beats(v, s, mine, me)
         ]
         if better and not any(s in accepted for s in better):
@@ -164,3 +164,53 @@ def test_a_run_whose_views_cannot_fit_in_memory_is_refused(monkeypatch):
     # 500-1: 250,000 entries, about 15 MB, refused before the kernel's own check (16 MB)
     with pytest.raises(ConfigError, match=r"roles: view entries \(N \* N\): 250000 needs"):
         run_roles_sim(place_network(load_network("500-1")), RolesParams(), seed=0)
+
+
+def _robot_with_view(n: int = 3):
+    """Robot 0 of ``n`` (neighbours 1 and 2) after its start, with its ledger."""
+    from protocols.roles.protocol import ClaimLedger, RolesRobot
+    from swarm_des.config import SwarmConfig
+    from swarm_des.testing import FakeContext
+    from swarm_des.world import Neighbour
+
+    claims = ClaimLedger()
+    robot = RolesRobot(RolesParams(), preferences=np.linspace(0.1, 0.9, n), claims=claims)
+    nbs = tuple(Neighbour(j, 0.5 * j, 0.0, 0.5 * j) for j in (1, 2))
+    ctx = FakeContext(id=0, config=SwarmConfig(robots=n), neighbours=nbs)
+    robot.on_start(ctx)
+    return robot, ctx, claims
+
+
+def test_a_view_keeps_sequence_numbers_in_two_bytes_and_widens_past_32767():
+    # the view is a sequence number per source, 2 B while short (issue 14: 10^8 entries at
+    # 10,000 robots); a claim numbered past int16 widens it with every value kept, and
+    # digests are int32 on the air at either width
+    from protocols.roles.messages import ClaimBatch, SeqDigest
+
+    robot, ctx, claims = _robot_with_view()
+    assert robot.seq.dtype == np.int16 and robot.seq.tolist() == [0, -1, -1]
+    claims.reserve(3)
+    claims.by_source[1].append((1, 0, 0, 0.5))
+    robot.on_message(ctx, 1, ClaimBatch((claims.by_source[1][0],), (0,)))
+    for q in range(40_001):  # robot 2's claims 0..40,000, as if it had yielded 40,000 times
+        claims.by_source[2].append((2, q, 1, 0.25))
+    narrow = robot._digest_bytes()
+    assert SeqDigest(narrow).seqs().tolist() == [0, 0, -1]
+    robot.on_message(ctx, 1, ClaimBatch((claims.by_source[2][40_000],), (1,)))
+    assert robot.seq.dtype == np.int32 and robot.seq.tolist() == [0, 0, 40_000]
+    assert robot.role.tolist() == [2, 0, 1]
+    assert SeqDigest(robot._digest_bytes()).seqs().tolist() == [0, 0, 40_000]
+
+
+def test_the_claim_ledger_refuses_a_claim_out_of_turn_and_a_robot_without_one():
+    from protocols.roles.protocol import ClaimLedger, RolesRobot
+    from swarm_des.config import SwarmConfig
+    from swarm_des.testing import FakeContext
+
+    claims = ClaimLedger()
+    claims.reserve(2)
+    claims.publish((1, 0, 3, 0.5))
+    with pytest.raises(ValueError, match="robot 1's claim 2 published out of turn"):
+        claims.publish((1, 2, 3, 0.5))
+    with pytest.raises(ValueError, match="robot 0: RolesRobot needs its run's claim ledger"):
+        RolesRobot(RolesParams()).on_start(FakeContext(id=0, config=SwarmConfig(robots=2)))
