@@ -59,7 +59,7 @@ import zlib
 from array import array
 from collections import deque
 from dataclasses import dataclass
-from operator import itemgetter
+from operator import getitem, itemgetter
 from typing import Any
 
 import numpy as np
@@ -429,8 +429,8 @@ class RolesRobot(Protocol):
         if len(srcs) == 1:
             s = srcs[0]
             return ClaimBatch((ledger[s][seq[s]],), (self._dist[s],), answer)
-        entries = tuple([ledger[s][seq[s]] for s in srcs])  # every source is known
-        return ClaimBatch(entries, itemgetter(*srcs)(self._dist), answer)
+        pick = itemgetter(*srcs)  # one C call per column, and map(getitem) for the claims
+        return ClaimBatch(tuple(map(getitem, pick(ledger), pick(seq))), pick(self._dist), answer)
 
     def on_timer(self, ctx: Context, name: str, data: Any) -> None:
         if name == "flush":

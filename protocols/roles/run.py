@@ -18,13 +18,14 @@ from swarm_des.simulation import Simulation
 __all__ = ["BYTES_PER_VIEW_ENTRY", "check_assignment", "released_robots", "run_roles_sim"]
 
 #: Every robot holds a view of every robot's claim, so a run holds N * N view entries. The
-#: robots' own tables hold 27 B per entry (N = 700: a pointer to the claim, 4 B sequence
-#: number, 2 B role count, 1 B hop counts per neighbour and own); the peak resident memory
-#: of a whole run grew by 44 B per entry from N = 1,000 (113 MB) to N = 2,000 (239 MB),
-#: generated networks, the messages in flight during the first flood included (it was
-#: 70-80 B before the views were compacted). Rounded up here: a refusal means "clearly
-#: too big".
-BYTES_PER_VIEW_ENTRY = 60
+#: robots' own tables hold about 7 B per entry (a 2 B sequence number, the claim itself
+#: being in the run's ledger; 2 B role count; 1 B own hop count; 2 bits per neighbour for
+#: where it stands from the source); the peak resident memory of a whole run grew by about
+#: 16 B per entry from N = 2,000 (154 MB) to N = 5,000 (483 MB), generated networks, the
+#: messages in flight during the first flood included (44 B per entry before the ledger,
+#: 70-80 B before the views were first compacted). Rounded up here: a refusal means
+#: "clearly too big".
+BYTES_PER_VIEW_ENTRY = 24
 
 
 def check_assignment(

@@ -158,10 +158,10 @@ def test_a_run_whose_views_cannot_fit_in_memory_is_refused(monkeypatch):
     from swarm_des.errors import ConfigError
 
     monkeypatch.setattr(resources, "available_memory", lambda: 2_000_000)
-    small = place_network(load_network("30-1"))  # 900 entries: about 54 kB
+    small = place_network(load_network("30-1"))  # 900 entries: about 22 kB
     summary, *_ = run_roles_sim(small, RolesParams(), seed=0, until=0.1)
     assert summary["robots"] == 30
-    # 500-1: 250,000 entries, about 15 MB, refused before the kernel's own check (16 MB)
+    # 500-1: 250,000 entries, about 6 MB, refused before the kernel's own check (16 MB)
     with pytest.raises(ConfigError, match=r"roles: view entries \(N \* N\): 250000 needs"):
         run_roles_sim(place_network(load_network("500-1")), RolesParams(), seed=0)
 
