@@ -214,3 +214,55 @@ def test_the_claim_ledger_refuses_a_claim_out_of_turn_and_a_robot_without_one():
         claims.publish((1, 2, 3, 0.5))
     with pytest.raises(ValueError, match="robot 0: RolesRobot needs its run's claim ledger"):
         RolesRobot(RolesParams()).on_start(FakeContext(id=0, config=SwarmConfig(robots=2)))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_two_bits_a_neighbour_say_what_exact_hop_tables_would(seed):
+    # the relay reads, per neighbour and source, only whether the neighbour is no farther
+    # from the source than we are; the 2-bit states must answer that as exact hop tables
+    # (the lowest hop count each neighbour announced, and ours) would, for any copies
+    from protocols.roles.messages import ClaimBatch
+    from protocols.roles.protocol import ClaimLedger, RolesRobot
+    from swarm_des.config import SwarmConfig
+    from swarm_des.testing import FakeContext
+    from swarm_des.world import Neighbour
+
+    n, rng = 12, np.random.default_rng(seed)
+    nbs = tuple(range(1, 7))  # six neighbours: states in 2 B; robot 9 is not a neighbour
+    claims = ClaimLedger()
+    robot = RolesRobot(RolesParams(), preferences=np.linspace(0.1, 0.9, n), claims=claims)
+    ctx = FakeContext(
+        id=0,
+        config=SwarmConfig(robots=n),
+        neighbours=tuple(Neighbour(k, 0.1 * k, 0.0, 0.1 * k) for k in nbs),
+    )
+    robot.on_start(ctx)
+    for s in range(1, n):
+        claims.publish((s, 0, s % 5, 0.5))
+    unknown = 10**6
+    nd = {k: [unknown] * n for k in nbs}
+    dist = [0] + [unknown] * (n - 1)
+    for _ in range(400):
+        sender = int(rng.choice((*nbs, 9)))
+        srcs = sorted({int(s) for s in rng.integers(0, n, int(rng.integers(1, 4)))})
+        hops = [int(h) for h in rng.integers(0, 9, len(srcs))]
+        for s, h in zip(srcs, hops, strict=True):  # the exact tables, as before the states
+            if sender in nd:
+                nd[sender][s] = min(nd[sender][s], h)
+            dist[s] = min(dist[s], h + 1)
+        if rng.random() < 0.5:
+            entries = tuple(claims.by_source[s][0] for s in srcs)
+            robot.on_message(ctx, sender, ClaimBatch(entries, tuple(hops)))
+        else:
+            for s, h in zip(srcs, hops, strict=True):
+                robot._hear_hops(sender, s, h)
+        for s in range(n):
+            assert robot._dist[s] == min(dist[s], robot._unknown)
+            if dist[s] == unknown:
+                continue  # never heard of: nothing to relay
+            for k in nbs:
+                near_bit, both = robot._nb_bits[k]
+                near = bool(robot._nb_state[s] & near_bit)
+                closer = bool(robot._nb_state[s] & both & ~near_bit)
+                assert near == (nd[k][s] <= dist[s]), (s, k)
+                assert closer == (nd[k][s] == dist[s] - 1), (s, k)
