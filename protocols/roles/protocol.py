@@ -157,7 +157,7 @@ _UNKNOWN: Entry = (-1, -1, -1, 0.0)
 _SEQ = np.int32
 #: ... held in 2 B while they are short: a robot's 32,768th claim widens its view (_widen_seq)
 _NARROW_SEQ = "h"
-#: "Not heard of" in 1-byte hop tables; real hop counts stay below it (see _widen_hops).
+#: "Not heard of" in the 1-byte hop table; real hop counts stay below it (see _widen_hops).
 _NARROW_UNKNOWN = 255
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -363,15 +363,10 @@ class RolesRobot(Protocol):
         return -1 if s in self._down else self._entry(s)[2]
 
     def _widen_hops(self) -> None:
-        """Widen the 1-byte hop tables before a hop count of 254 or more is stored: the
+        """Widen the 1-byte hop table before a hop count of 254 or more is stored: the
         values stay the same, "unknown" becomes ``N + 1`` (the network is that deep)."""
         old, new = self._unknown, len(self._count) + 1
-        kind = self._hop_type
-
-        def widen(table: array) -> array:
-            return array(kind, [new if h == old else h for h in table])
-
-        self._dist = widen(self._dist)
+        self._dist = array(self._hop_type, [new if h == old else h for h in self._dist])
         self._unknown, self._narrow = new, False
 
     @property

@@ -141,7 +141,7 @@ def roles_outcome(
     result = sim.run(until=until, stop_when=all_final)
     live = _live(sim)
     robots = sim.protocols
-    own = [int(r.role[r.me]) if r.me >= 0 else -1 for r in robots]  # -1: crashed at 0
+    own = [r.role_of(r.me) if r.me >= 0 else -1 for r in robots]  # -1: crashed at 0
     finals = commits_from_trace(result.trace, kind="final", field="role")
     crashed = sorted(set(range(len(robots))) - set(live))
     checks = [

@@ -166,8 +166,8 @@ def test_a_run_whose_views_cannot_fit_in_memory_is_refused(monkeypatch):
         run_roles_sim(place_network(load_network("500-1")), RolesParams(), seed=0)
 
 
-def _robot_with_view(n: int = 3):
-    """Robot 0 of ``n`` (neighbours 1 and 2) after its start, with its ledger."""
+def _robot_with_view(n: int = 3, neighbours: tuple[int, ...] = (1, 2)):
+    """Robot 0 of ``n`` (with ``neighbours`` in range) after its start, with its ledger."""
     from protocols.roles.protocol import ClaimLedger, RolesRobot
     from swarm_des.config import SwarmConfig
     from swarm_des.testing import FakeContext
@@ -175,7 +175,7 @@ def _robot_with_view(n: int = 3):
 
     claims = ClaimLedger()
     robot = RolesRobot(RolesParams(), preferences=np.linspace(0.1, 0.9, n), claims=claims)
-    nbs = tuple(Neighbour(j, 0.5 * j, 0.0, 0.5 * j) for j in (1, 2))
+    nbs = tuple(Neighbour(j, 0.1 * j, 0.0, 0.1 * j) for j in neighbours)
     ctx = FakeContext(id=0, config=SwarmConfig(robots=n), neighbours=nbs)
     robot.on_start(ctx)
     return robot, ctx, claims
@@ -222,21 +222,10 @@ def test_two_bits_a_neighbour_say_what_exact_hop_tables_would(seed):
     # from the source than we are; the 2-bit states must answer that as exact hop tables
     # (the lowest hop count each neighbour announced, and ours) would, for any copies
     from protocols.roles.messages import ClaimBatch
-    from protocols.roles.protocol import ClaimLedger, RolesRobot
-    from swarm_des.config import SwarmConfig
-    from swarm_des.testing import FakeContext
-    from swarm_des.world import Neighbour
 
     n, rng = 12, np.random.default_rng(seed)
     nbs = tuple(range(1, 7))  # six neighbours: states in 2 B; robot 9 is not a neighbour
-    claims = ClaimLedger()
-    robot = RolesRobot(RolesParams(), preferences=np.linspace(0.1, 0.9, n), claims=claims)
-    ctx = FakeContext(
-        id=0,
-        config=SwarmConfig(robots=n),
-        neighbours=tuple(Neighbour(k, 0.1 * k, 0.0, 0.1 * k) for k in nbs),
-    )
-    robot.on_start(ctx)
+    robot, ctx, claims = _robot_with_view(n, nbs)
     for s in range(1, n):
         claims.publish((s, 0, s % 5, 0.5))
     unknown = 10**6
@@ -266,3 +255,20 @@ def test_two_bits_a_neighbour_say_what_exact_hop_tables_would(seed):
                 closer = bool(robot._nb_state[s] & both & ~near_bit)
                 assert near == (nd[k][s] <= dist[s]), (s, k)
                 assert closer == (nd[k][s] == dist[s] - 1), (s, k)
+
+
+def test_a_network_deeper_than_253_hops_widens_the_hop_table_and_assigns_one_to_one():
+    # hop counts are 1 B while short; a path of 300 robots has sources 299 hops away, so
+    # every robot's table widens ("unknown" becomes N + 1) and the relay still works
+    import networkx as nx
+
+    from swarm_des.networks import place_graph
+
+    graph = nx.path_graph(300)
+    nx.set_node_attributes(graph, {i: (0.5 * i, 0.0) for i in graph}, "pos")
+    path = place_graph(graph)
+    summary, sim, _ = run_roles_sim(path, RolesParams(), seed=0, until=CAP)
+    _ok(summary)
+    ends = sim.protocols[0], sim.protocols[299]
+    assert all(r._unknown == 301 and r._dist.typecode != "B" for r in ends)
+    assert ends[0]._dist[299] == 299 and ends[1]._dist[0] == 299
