@@ -11,7 +11,9 @@ start; robots in motion sit in a *mover* grid, rebuilt from the movers only when
 have moved farther than the slack since it was built. A query costs O(robots nearby), a
 rebuild O(movers). The static part of a resting robot's answer is kept until a robot
 enters or leaves one of the nine cells around it: a settled group then pays for its
-movers only.
+movers only. Both grids also keep, for every cell, how many of their robots sit in the
+nine cells around it, so a query with nobody else nearby (a sparse swarm's usual beacon)
+costs two array reads.
 """
 
 from __future__ import annotations
@@ -43,6 +45,12 @@ class Wall(NamedTuple):
     dist: float
 
 
+def _count_near(near: array, key: int, offsets: tuple[int, ...], mask: int, step: int) -> None:
+    """Add ``step`` to the nine-cell counts of the cells around ``key``."""
+    for off in offsets:
+        near[(key + off) & mask] += step
+
+
 def _fold(u: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray]:
     """Reflect coordinates ``u`` into ``[0, size]``; also return the direction sign."""
     m = np.mod(u, 2.0 * size)
@@ -64,6 +72,7 @@ def _fold_scalar(u: float, size: float) -> float:
     return 2.0 * size - m if m > size else m
 
 
+_UNLISTED = -(2**62)  # no cell: the robot is not in the movers' index
 _FEW_MOVERS = 128  # below this many movers a grid rebuild is cheaper in plain Python
 
 
@@ -158,10 +167,27 @@ class World:
         # there): a cached static answer is good while its cell's stamp is not newer.
         self._sgrid: dict[int, list[int]] = {}
         self._scell = [0] * self.n
-        self._mcell = [0] * self.n  # a mover's cell in ``_extra``
         self._bstamp: dict[int, int] = {}
         self._stamp = 0
         self._scache: list[tuple[float, float, float, int, list] | None] = [None] * self.n
+        # How many entries each grid holds in the nine cells around a cell, static grid
+        # and movers' (listed and ``_extra``) apart: a query whose nine cells hold nobody
+        # but the querier is answered without scanning them (in a sparse swarm most
+        # beacons of a moving robot reach nobody).  A cell's count sits at its key modulo
+        # a power of two: as long as the arena's keys span no more (up to 4M cells) the
+        # counts are exact; past that, cells far apart share a count, which only ever
+        # overcounts, and an overcount merely sends a query to the full scan.
+        ncols = self._ncols
+        self._offsets = tuple(r + c for r in (-ncols, 0, ncols) for c in (-1, 0, 1))
+        span = (int(self.height // self._cell) + 3) * ncols + 2  # rows -1 .. last + 1
+        size = 1 << min(max(span - 1, 1).bit_length(), 22)
+        self._nmask = size - 1
+        self._snear = array("i", bytes(4 * size))
+        self._mnear = array("i", bytes(4 * size))
+        self._mnear_np = np.frombuffer(self._mnear, dtype=np.int32)  # (same memory)
+        # The cell each mover is counted at in ``_mnear`` (listed or in ``_extra``), or
+        # ``_UNLISTED``: a rebuild recounts only the robots whose cell changed.
+        self._ncell = np.full(self.n, _UNLISTED, dtype=np.int64)
         for i in range(self.n):
             self._static_add(i, self._x0[i], self._y0[i])
 
@@ -173,6 +199,7 @@ class World:
         self._scell[i] = key
         self._sgrid.setdefault(key, []).append(i)
         self._touch(key)
+        _count_near(self._snear, key, self._offsets, self._nmask, 1)
 
     def _static_remove(self, i: int) -> None:
         key = self._scell[i]
@@ -181,6 +208,7 @@ class World:
         if not cell:
             del self._sgrid[key]
         self._touch(key)
+        _count_near(self._snear, key, self._offsets, self._nmask, -1)
 
     def _touch(self, key: int) -> None:
         """Stamp a change of the static cell ``key`` on the nine blocks that contain it."""
@@ -279,19 +307,22 @@ class World:
         if self._indexed[i]:
             return
         key = self._cell_key(x, y)
-        self._mcell[i] = key
+        self._ncell[i] = key
         self._extra.setdefault(key, []).append(i)
+        _count_near(self._mnear, key, self._offsets, self._nmask, 1)
 
     def _mover_remove(self, i: int) -> None:
         """Drop a robot that stopped from the movers' index (listed ones are skipped)."""
         if self._indexed[i]:
             return
-        key = self._mcell[i]
+        key = int(self._ncell[i])
         cell = self._extra.get(key)
         if cell is not None and i in cell:
             cell.remove(i)
             if not cell:
                 del self._extra[key]
+            _count_near(self._mnear, key, self._offsets, self._nmask, -1)
+            self._ncell[i] = _UNLISTED
 
     def _refresh(self, t: float) -> None:
         """Rebuild the movers' grid once a mover may have left its cell's slack."""
@@ -321,12 +352,28 @@ class World:
             keys = cell_keys[order].tolist()
             ids = movers[order].tolist()
             speed = math.sqrt(float((vx * vx + vy * vy).max()))
+        self._recount_movers(ids, keys)
         self._gkeys, self._gids = keys, ids
         self._indexed = bytes(self._moving_b)
         self._extra = {}
         self._grid_time = t
         self._grid_speed = speed
         self.rebuilds += 1
+
+    def _recount_movers(self, ids: list[int], keys: list[int]) -> None:
+        """Move the nine-cell counts of the movers whose listed cell changed in a rebuild
+        (a mover crosses a cell boundary only every few rebuilds)."""
+        cells = np.full(self.n, _UNLISTED, dtype=np.int64)
+        if ids:
+            cells[ids] = keys
+        changed = np.flatnonzero(cells != self._ncell)
+        if len(changed):
+            offsets = np.array(self._offsets)
+            was, now = self._ncell[changed], cells[changed]
+            was, now = was[was != _UNLISTED], now[now != _UNLISTED]
+            np.subtract.at(self._mnear_np, (was[:, None] + offsets).ravel() & self._nmask, 1)
+            np.add.at(self._mnear_np, (now[:, None] + offsets).ravel() & self._nmask, 1)
+        self._ncell = cells
 
     def _cells_of(self, movers: list[int], t: float) -> tuple[list[int], list[int], float]:
         """:meth:`_refresh`'s sorted cell keys, ids and top speed for a few movers, in plain
@@ -397,11 +444,17 @@ class World:
         c, r = int(x // cell), int(y // cell)
         ncols = self._ncols
         gkeys, gids, extra = self._gkeys, self._gids, self._extra
+        key = r * ncols + c
+        movers_near = self._mnear[key & self._nmask]
         if not self._moving_b[i]:
-            out = cached = self._search_static(i, x, y, radius, r * ncols + c)
-            if not gkeys and not extra:
+            out = cached = self._search_static(i, x, y, radius, key)
+            if not movers_near:
                 return out
             sgrid = None
+        elif movers_near + self._snear[key & self._nmask] == 1:
+            # Only myself in the nine cells (a mover is listed once, within the slack of
+            # where it is, so within one cell): nobody to find.
+            return []
         else:
             # A mover's static answer is not cached: both grids are read in one pass over
             # the rows (a sparse swarm's queries mostly find nothing but the querier).

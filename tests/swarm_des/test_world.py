@@ -1,6 +1,7 @@
 """World: exact reflected motion, velocity clipping, spatial index against brute force."""
 
 import math
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -70,12 +71,28 @@ def test_walls_near():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.integers(2, 40), st.integers(0, 10_000), st.integers(1, 8))
-def test_index_matches_brute_force_while_robots_stop_start_and_are_placed(n, seed, steps):
+@given(st.integers(2, 40), st.integers(0, 10_000), st.integers(1, 8), st.just(3.0))
+def test_index_matches_brute_force_while_robots_stop_start_and_are_placed(n, seed, steps, side):
     # Robots at rest live in the static grid (answers cached per cell stamp), movers in
     # the movers' grid: stopping, starting and placing robots moves them between the two.
+    _stop_start_place(n, seed, steps, side, moving=0.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(100, 260), st.integers(0, 10_000), st.integers(1, 6), st.floats(6.0, 40.0))
+def test_sparse_swarms_queries_that_find_nobody_match_brute_force(n, seed, steps, side):
+    # A sparse arena: most queries find nobody and are answered from the nine-cell counts
+    # alone; past 128 movers the movers' grid (and its counts) is rebuilt with numpy.
+    _stop_start_place(n, seed, steps, side, moving=0.7)
+
+
+def _stop_start_place(n: int, seed: int, steps: int, side: float, moving: float) -> None:
+    """Stop, start and place a third of the robots per step (after starting a share
+    ``moving`` of them), checking every robot's query against brute force."""
     rng = np.random.default_rng(seed)
-    w = World(rng.uniform(0, 3, (n, 2)), (3.0, 3.0), max_speed=1.0, cell_range=0.65)
+    w = World(rng.uniform(0, side, (n, 2)), (side, side), max_speed=1.0, cell_range=0.65)
+    for i in np.flatnonzero(rng.random(n) < moving):
+        w.set_velocity(int(i), 0.0, *rng.uniform(-1, 1, 2))
     t = 0.0
     for _ in range(steps):
         t += float(rng.uniform(0.0, 0.5))
@@ -86,8 +103,8 @@ def test_index_matches_brute_force_while_robots_stop_start_and_are_placed(n, see
             elif kind == 1:
                 w.set_velocity(int(i), t, *rng.uniform(-1, 1, 2))
             elif not w.moving[int(i)]:
-                w.teleport(int(i), t, *rng.uniform(0, 3, 2))
-        for probe in (t, t + 0.01):  # cached answers are reused at the next query time
+                w.teleport(int(i), t, *rng.uniform(0, side, 2))
+        for probe in (t, t + 0.01, t + 0.2):  # cached answers are reused at the next query time
             pos = w.positions(probe)
             for i in range(n):
                 found = w.within(i, probe, 0.65)
@@ -95,3 +112,41 @@ def test_index_matches_brute_force_while_robots_stop_start_and_are_placed(n, see
                 assert [f[0] for f in found] == [j for j in range(n) if j != i and d[j] <= 0.65]
                 rel = np.array([f[1:3] for f in found]).reshape(-1, 2)
                 assert np.allclose(rel, pos[[f[0] for f in found]] - pos[i])
+        _assert_counts_match_grids(w)
+
+
+def _assert_counts_match_grids(w: World) -> None:
+    """The nine-cell counts are exactly those of the grids' entries (an overcount would
+    pass the brute-force checks and only slow queries down)."""
+    static = [k for k, cell in w._sgrid.items() for _ in cell]
+    listed = list(w._gkeys) + [k for k, cell in w._extra.items() for _ in cell]
+    for counts, keys in ((w._snear, static), (w._mnear, listed)):
+        expect = Counter((k + off) & w._nmask for k in keys for off in w._offsets)
+        assert {j: c for j, c in enumerate(counts) if c} == dict(expect)
+
+
+def test_an_arena_of_more_cells_than_counts_shares_counts_and_answers_exactly():
+    # 3,400 cells a side is past the 4M counts: cells 2**22 keys apart share one count,
+    # which may only overcount; queries must still match brute force.
+    side = 2650.0
+    w = World(np.array([[5.0, 5.0]]), (side, side), max_speed=1.0, cell_range=0.65)
+    assert w._nmask + 1 == 1 << 22
+    rows, cols = divmod(1 << 22, w._ncols)  # the cell 2**22 keys further on
+    far = (5.0 + cols * w._cell, 5.0 + rows * w._cell)
+    assert w._cell_key(*far) - w._cell_key(5.0, 5.0) == 1 << 22
+    rng = np.random.default_rng(3)
+    pos = np.vstack(
+        [[5.0, 5.0], [5.3, 5.2], far, [far[0] + 0.2, far[1]], rng.uniform(0, side, (60, 2))]
+    )
+    _check_all(World(pos, (side, side), max_speed=1.0, cell_range=0.65), rng, len(pos))
+
+
+def _check_all(w: World, rng: np.random.Generator, n: int) -> None:
+    for t in (0.0, 0.5, 1.0):
+        for i in rng.choice(n, size=n // 2, replace=False):
+            w.set_velocity(int(i), t, *rng.uniform(-1, 1, 2))
+        pos = w.positions(t)
+        for i in range(n):
+            d = np.hypot(*(pos - pos[i]).T)
+            found = [f[0] for f in w.within(i, t, 0.65)]
+            assert found == [j for j in range(n) if j != i and d[j] <= 0.65]
