@@ -332,8 +332,10 @@ class World:
         speed = 0.0
         keys: list[int] = []
         ids: list[int] = []
+        cells = np.full(self.n, _UNLISTED, dtype=np.int64)  # each mover's listed cell
         if 0 < len(movers) <= _FEW_MOVERS:
             keys, ids, speed = self._cells_of(movers.tolist(), t)
+            cells[ids] = keys
         elif len(movers):
             vx, vy = np.frombuffer(self._vx)[movers], np.frombuffer(self._vy)[movers]
             dt = t - np.frombuffer(self._t0)[movers]
@@ -348,11 +350,12 @@ class World:
             )
             inv = 1.0 / self._cell
             cell_keys = (y * inv).astype(np.int64) * self._ncols + (x * inv).astype(np.int64)
+            cells[movers] = cell_keys
             order = np.argsort(cell_keys, kind="stable")
             keys = cell_keys[order].tolist()
             ids = movers[order].tolist()
             speed = math.sqrt(float((vx * vx + vy * vy).max()))
-        self._recount_movers(ids, keys)
+        self._recount_movers(cells)
         self._gkeys, self._gids = keys, ids
         self._indexed = bytes(self._moving_b)
         self._extra = {}
@@ -360,12 +363,9 @@ class World:
         self._grid_speed = speed
         self.rebuilds += 1
 
-    def _recount_movers(self, ids: list[int], keys: list[int]) -> None:
+    def _recount_movers(self, cells: np.ndarray) -> None:
         """Move the nine-cell counts of the movers whose listed cell changed in a rebuild
-        (a mover crosses a cell boundary only every few rebuilds)."""
-        cells = np.full(self.n, _UNLISTED, dtype=np.int64)
-        if ids:
-            cells[ids] = keys
+        (a mover crosses a cell boundary only every few rebuilds) to ``cells``."""
         changed = np.flatnonzero(cells != self._ncell)
         if len(changed):
             offsets = np.array(self._offsets)
@@ -451,16 +451,21 @@ class World:
             if not movers_near:
                 return out
             sgrid = None
-        elif movers_near + self._snear[key & self._nmask] == 1:
-            # Only myself in the nine cells (a mover is listed once, within the slack of
-            # where it is, so within one cell): nobody to find.
-            return []
         else:
+            # A mover is listed once among the movers, within the slack of where it is, so
+            # within one cell: a count of one is myself.
+            static_near = self._snear[key & self._nmask]
+            if movers_near == 1:  # no other mover: nobody, or the static cells alone
+                if not static_near:
+                    return []
+                out = self._scan_cells(i, x, y, radius, key)
+                out.sort()
+                return out
             # A mover's static answer is not cached: both grids are read in one pass over
-            # the rows (a sparse swarm's queries mostly find nothing but the querier).
+            # the rows.
             out = []
             cached = None
-            sgrid = self._sgrid or None
+            sgrid = self._sgrid if static_near else None
         n_found = len(out)
         r2 = radius * radius
         moving = self._moving_b
@@ -521,6 +526,16 @@ class World:
             and self._bstamp.get(key, 0) <= hit[3]
         ):
             return hit[4]
+        out = self._scan_cells(i, x, y, radius, key)
+        out.sort()
+        self._scache[i] = (radius, x, y, self._stamp, out)
+        return out
+
+    def _scan_cells(
+        self, i: int, x: float, y: float, radius: float, key: int
+    ) -> list[tuple[int, float, float, float]]:
+        """Robots at rest within ``radius`` of ``(x, y)`` in the nine cells around ``key``
+        (not ``i``), unsorted."""
         grid, ncols = self._sgrid, self._ncols
         x0, y0 = self._x0, self._y0
         out: list[tuple[int, float, float, float]] = []
@@ -529,8 +544,6 @@ class World:
                 members = grid.get(k)
                 if members is not None:
                     _scan_static(out, members, x0, y0, x, y, radius, i)
-        out.sort()
-        self._scache[i] = (radius, x, y, self._stamp, out)
         return out
 
     def walls_near(self, i: int, t: float, radius: float) -> tuple[Wall, ...]:
