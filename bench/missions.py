@@ -62,6 +62,9 @@ def bench(robots: int, seed: int, mission: str, until: float) -> dict:
         "wall_s": wall,
         "events": out.result.events,
         "messages": out.result.metrics["messages_sent"],
+        "stop": out.result.stop_reason,
+        "stalled": out.stall.get("stalled_stage"),
+        "turning": out.turning,
         "stages": stages,
     }
 
@@ -126,7 +129,9 @@ def main() -> None:
             print(
                 f"{n:>4} {seed:>4} {r['completed']!s:>5} {r['shape'] or '-':>9} "
                 f"{r['sim_s']:>8.1f} {r['wall_s']:>8.2f} {r['sim_s'] / r['wall_s']:>8.1f} "
-                f"{r['events']:>9} {r['messages']:>9}",
+                f"{r['events']:>9} {r['messages']:>9}  stop {r['stop']}"
+                + (f" (stalled in {r['stalled']})" if r["stalled"] else "")
+                + f", loop turning {r['turning']}",
                 flush=True,
             )
             for name, pair in r["stages"].items():
