@@ -199,6 +199,16 @@ class LoopFormationParams:
         waited a median 42 s, the longest over 180 s, to meet a loop in the middle of a
         58 x 58 arena). Robots scattered at random (the stand-alone scenario) have homes far
         from the loop, and the search is slower there than wandering.
+    expand : float
+        Gain of the crowding push (a deviation from the reference): a crowded loop robot
+        (a side shorter than ``crowd * spacing``) also steers out of the loop, along the
+        outward normal its two neighbours define, by ``expand * (spacing - mean side)``.
+        Every insertion shortens two sides, and in a uniformly compressed loop the SMA
+        springs' outward pull is only about ``2 (D - side) sin(pi / size)``: at N = 300
+        climbers came in faster than that widened the loop, the sides shrank to 0.2 and
+        the loop crumpled (turning number 3, ``run loop-formation --robots 300``). With
+        the push (1.0) seeds 0-2 formed simple loops (turning 1) in 627-730 s; 0 turns it
+        off.
     """
 
     spacing: float = 0.52
@@ -223,6 +233,7 @@ class LoopFormationParams:
     absent: float = 60.0
     absent_factor: float = 2.0
     home_leash: float = 0.0
+    expand: float = 1.0
 
     def __post_init__(self) -> None:
         check_fields(
@@ -233,7 +244,7 @@ class LoopFormationParams:
             ),
             non_negative=(
                 "dead_zone", "k_lin", "k_bend", "side_margin", "grace", "wall_gain", "home_leash",
-                "wander",
+                "wander", "expand",
             ),
             ranges=("disperse",),
         )  # fmt: skip
@@ -951,13 +962,23 @@ class LoopFormer:
         size = max(3, self.members.bit_count())
         fb = sma_feedback(lx, ly, rx, ry, circle_angle(size), p.spacing, p.k_lin, p.k_bend)
         fx, fy = fb.fx, fb.fy
+        dl, dr = math.hypot(lx, ly), math.hypot(rx, ry)
+        crowded = min(dl, dr) <= p.crowd * p.spacing
+        if crowded and p.expand > 0.0:
+            # Make room: push out of the loop (its outward normal, from where the two
+            # neighbours are) by how much shorter the sides are than the spacing.
+            cx, cy = rx - lx, ry - ly
+            dc = math.hypot(cx, cy)
+            if dc > 1e-12:
+                push = p.expand * (p.spacing - 0.5 * (dl + dr))
+                if push > 0.0:
+                    fx, fy = fx + push * cy / dc, fy - push * cx / dc
         # Keep the loop off the walls: a climber orbits a loop robot at the spacing, and a
         # wall closer than that would pin it (the reference lets robots leave the world).
         for wall in ctx.sense_walls():
             push = p.wall_gain * (ctx.config.sensing_range - wall.dist)
             fx, fy = fx + push * wall.nx, fy + push * wall.ny
         mag = math.hypot(fx, fy)
-        crowded = min(math.hypot(lx, ly), math.hypot(rx, ry)) <= p.crowd * p.spacing
         if (0.5 * mag < p.dead_zone and not crowded) or mag < 1e-12:
             ctx.set_velocity(0.0, 0.0)
             return True
