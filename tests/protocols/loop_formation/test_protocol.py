@@ -11,6 +11,7 @@ from protocols.loop_formation.protocol import (
     InsertNack,
     InsertReq,
     LoopBeacon,
+    LoopFormationParams,
     LoopFormer,
     PairAck,
     PairCancel,
@@ -183,6 +184,35 @@ def test_ordered_loop_n30() -> None:
     assert out.observer_time is not None and out.detect_time is not None
     assert out.observer_time <= out.detect_time <= out.end_time
     assert 0.35 < out.sides[0] and out.sides[2] < 0.65
+
+
+def test_a_crowded_loop_robot_steers_out_of_the_loop() -> None:
+    # A vertex at the circle's angle (no bend) with short, unequal sides (0.15 behind,
+    # 0.3 ahead) on a loop whose order runs along +x, interior up (+y), so out is -y. The
+    # springs pull it along the loop; their outward pull is small, so without the push
+    # it slides along the loop and with it steers mostly out.
+    beta = math.pi / N
+    left, right = (
+        nb(4, -0.15 * math.cos(beta), 0.15 * math.sin(beta)),
+        nb(6, 0.3 * math.cos(beta), 0.3 * math.sin(beta)),
+    )
+    for expand, outward in ((0.0, (-0.5, 0.0)), (1.0, (-1.0, -0.8))):
+        ctx = FakeContext(id=5, neighbours=(left, right))
+        stage = LoopFormer(5, N, LoopFormationParams(expand=expand))
+        stage.start(ctx)
+        stage._join(ctx, 4, 6, 6, 0)
+        stage.members = (1 << N) - 1
+        stage._steer_loop(ctx)
+        vx, vy = ctx.velocity
+        assert vx > 0.0 and outward[0] < vy / ctx.config.speed < outward[1], (expand, vx, vy)
+
+
+def test_a_growing_loop_of_100_keeps_its_sides() -> None:
+    # Without the crowding push the sides of a 100-robot loop shrank to 0.28-0.38 while
+    # it grew (300 robots: 0.2, and the loop crumpled); seeds not used to set the push.
+    out = run_loop_formation(100, seed=11)
+    assert out.completed and out.simple and out.turning == 1
+    assert out.sides[1] > 0.4
 
 
 def test_ordered_loop_with_loss() -> None:
