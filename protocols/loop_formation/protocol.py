@@ -76,6 +76,7 @@ from protocols.rules.loop_geometry import (
     between,
     circle_angle,
     cross,
+    crowding_push,
     orbit_velocity,
     seek_remembered,
     slot_offset,
@@ -962,17 +963,10 @@ class LoopFormer:
         size = max(3, self.members.bit_count())
         fb = sma_feedback(lx, ly, rx, ry, circle_angle(size), p.spacing, p.k_lin, p.k_bend)
         fx, fy = fb.fx, fb.fy
-        dl, dr = math.hypot(lx, ly), math.hypot(rx, ry)
-        crowded = min(dl, dr) <= p.crowd * p.spacing
-        if crowded and p.expand > 0.0:
-            # Make room: push out of the loop (its outward normal, from where the two
-            # neighbours are) by how much shorter the sides are than the spacing.
-            cx, cy = rx - lx, ry - ly
-            dc = math.hypot(cx, cy)
-            if dc > 1e-12:
-                push = p.expand * (p.spacing - 0.5 * (dl + dr))
-                if push > 0.0:
-                    fx, fy = fx + push * cy / dc, fy - push * cx / dc
+        crowded = min(math.hypot(lx, ly), math.hypot(rx, ry)) <= p.crowd * p.spacing
+        if crowded and p.expand > 0.0:  # make room (see ``LoopFormationParams.expand``)
+            ox, oy = crowding_push(lx, ly, rx, ry, p.spacing, p.expand)
+            fx, fy = fx + ox, fy + oy
         # Keep the loop off the walls: a climber orbits a loop robot at the spacing, and a
         # wall closer than that would pin it (the reference lets robots leave the world).
         for wall in ctx.sense_walls():

@@ -19,6 +19,7 @@ __all__ = [
     "Feedback",
     "between",
     "circle_angle",
+    "crowding_push",
     "cross",
     "interior_angle",
     "orbit_velocity",
@@ -119,6 +120,28 @@ def sma_feedback(
         bend *= min(1.0, max(0.0, (end - max(dl, dr)) / (end - start)))
     sl, sr, sb = k_lin * (dl - spacing) / dl, k_lin * (dr - spacing) / dr, bend
     return Feedback(sl * lx + sr * rx + sb * inx, sl * ly + sr * ry + sb * iny, theta)
+
+
+def crowding_push(
+    lx: float, ly: float, rx: float, ry: float, spacing: float, gain: float
+) -> tuple[float, float]:
+    """Push of a crowded loop robot out of the loop, to make room.
+
+    ``gain * (spacing - mean side)`` along the outward normal, ``-u_in`` of
+    :func:`sma_feedback` (the loop's interior lies left of ``p_r - p_l``); zero when the
+    sides are not shorter than ``spacing`` on average or the neighbours coincide.
+
+    Examples
+    --------
+    >>> crowding_push(-0.2, 0.0, 0.2, 0.0, 0.52, 1.0)  # interior up: out is down
+    (0.0, -0.32)
+    """
+    cx, cy = rx - lx, ry - ly
+    dc = math.hypot(cx, cy)
+    push = gain * (spacing - 0.5 * (math.hypot(lx, ly) + math.hypot(rx, ry)))
+    if dc <= 1e-12 or push <= 0.0:
+        return 0.0, 0.0
+    return push * cy / dc, -push * cx / dc
 
 
 def spring_velocity(px: float, py: float, spacing: float, gain: float) -> tuple[float, float]:
