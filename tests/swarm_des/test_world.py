@@ -45,14 +45,7 @@ def test_never_leaves_arena_and_index_matches_brute_force(n, seed, times):
             w.set_velocity(int(i), t, *rng.uniform(-1, 1, 2))
         pos = w.positions(t)
         assert (pos >= 0).all() and (pos[:, 0] <= 3).all() and (pos[:, 1] <= 3).all()
-        for i in range(n):
-            found = w.within(i, t, 0.65)
-            ids = [f[0] for f in found]
-            d = np.hypot(*(pos - pos[i]).T)
-            expect = [j for j in range(n) if j != i and d[j] <= 0.65]
-            assert ids == expect
-            rel = np.array([f[1:3] for f in found]).reshape(-1, 2)
-            assert np.allclose(rel, pos[ids] - pos[i])
+        _assert_queries_match_brute_force(w, t)
 
 
 def test_static_swarm_never_rebuilds_index():
@@ -105,14 +98,20 @@ def _stop_start_place(n: int, seed: int, steps: int, side: float, moving: float)
             elif not w.moving[int(i)]:
                 w.teleport(int(i), t, *rng.uniform(0, side, 2))
         for probe in (t, t + 0.01, t + 0.2):  # cached answers are reused at the next query time
-            pos = w.positions(probe)
-            for i in range(n):
-                found = w.within(i, probe, 0.65)
-                d = np.hypot(*(pos - pos[i]).T)
-                assert [f[0] for f in found] == [j for j in range(n) if j != i and d[j] <= 0.65]
-                rel = np.array([f[1:3] for f in found]).reshape(-1, 2)
-                assert np.allclose(rel, pos[[f[0] for f in found]] - pos[i])
+            _assert_queries_match_brute_force(w, probe)
         _assert_counts_match_grids(w)
+
+
+def _assert_queries_match_brute_force(w: World, t: float) -> None:
+    """Every robot's query at ``t``: the ids within range, sorted, and their offsets."""
+    pos = w.positions(t)
+    for i in range(w.n):
+        found = w.within(i, t, 0.65)
+        ids = [f[0] for f in found]
+        d = np.hypot(*(pos - pos[i]).T)
+        assert ids == [j for j in range(w.n) if j != i and d[j] <= 0.65]
+        rel = np.array([f[1:3] for f in found]).reshape(-1, 2)
+        assert np.allclose(rel, pos[ids] - pos[i])
 
 
 def _assert_counts_match_grids(w: World) -> None:
@@ -138,15 +137,10 @@ def test_an_arena_of_more_cells_than_counts_shares_counts_and_answers_exactly():
     pos = np.vstack(
         [[5.0, 5.0], [5.3, 5.2], far, [far[0] + 0.2, far[1]], rng.uniform(0, side, (60, 2))]
     )
-    _check_all(World(pos, (side, side), max_speed=1.0, cell_range=0.65), rng, len(pos))
-
-
-def _check_all(w: World, rng: np.random.Generator, n: int) -> None:
+    w = World(pos, (side, side), max_speed=1.0, cell_range=0.65)
+    here = w._cell_key(5.0, 5.0) & w._nmask
+    assert w._snear[here] >= 3  # the two robots here and at least one far one share it
     for t in (0.0, 0.5, 1.0):
-        for i in rng.choice(n, size=n // 2, replace=False):
+        for i in rng.choice(len(pos), size=len(pos) // 2, replace=False):
             w.set_velocity(int(i), t, *rng.uniform(-1, 1, 2))
-        pos = w.positions(t)
-        for i in range(n):
-            d = np.hypot(*(pos - pos[i]).T)
-            found = [f[0] for f in w.within(i, t, 0.65)]
-            assert found == [j for j in range(n) if j != i and d[j] <= 0.65]
+        _assert_queries_match_brute_force(w, t)
