@@ -261,6 +261,10 @@ def _die_with_parent() -> None:
     except (OSError, AttributeError):
         pass  # not Linux: the pool's own shutdown still ends workers on a normal exit
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the client's to handle
+    # A forked worker inherits the command line's SIGTERM handler, which raises so that the
+    # client cleans up; a worker the interrupted client terminates has nothing to clean up
+    # and would only print that exception's traceback.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 class Progress:

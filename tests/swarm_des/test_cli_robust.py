@@ -173,10 +173,13 @@ def _python_start_up() -> float:
 
 
 @pytest.mark.slow
-def test_ctrl_c_in_the_first_second_of_any_command():
+def test_ctrl_c_in_the_first_second_of_any_command(tmp_path):
     base = _python_start_up()
-    for delay in (base + d for d in (0.05, 0.2, 0.4, 0.7, 1.0)):
-        for command in (["run", "consensus"], ["sweep", "gossip", "--out", "/tmp/x-never"]):
+    for k, delay in enumerate(base + d for d in (0.05, 0.2, 0.4, 0.7, 1.0)):
+        # a fresh folder each time: a sweep finished in an earlier attempt (or an earlier
+        # suite: /tmp outlives it) would answer "already done" and end right at the signal
+        out = str(tmp_path / f"sweep-{k}")
+        for command in (["run", "consensus"], ["sweep", "gossip", "--out", out]):
             proc = subprocess.Popen(
                 [*CLI, *command], env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                 text=True,
