@@ -94,18 +94,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     if installed:
         sys.unraisablehook = _redeliver_swallowed
     try:
-        return _guarded_main(argv)
+        return _guarded_main(argv, hold_at_end=installed and not in_process)
     finally:
         if installed and in_process:  # from Python (tests, notebooks): leave them as they were
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
             sys.unraisablehook = hook
 
 
-def _guarded_main(argv: list[str]) -> int:
-    """:func:`main` without the signal set-up: one line and an exit code for every error."""
+def _guarded_main(argv: list[str], hold_at_end: bool = False) -> int:
+    """:func:`main` without the signal set-up: one line and an exit code for every error.
+
+    With ``hold_at_end`` (the console script), Ctrl-C and SIGTERM are held once the command
+    has done its work: the interpreter's tear-down (joining a sweep's worker pool takes a
+    tenth of a second) restores the default handlers, and a signal then ended the process
+    by SIGINT after its output was complete. Held, the signal dies with the process and
+    the exit code is the command's."""
     try:
         code = _main(argv)
         sys.stdout.flush()  # a full disk or a closed pipe shows here, not at exit
+        if hold_at_end:
+            _hold_signals()
         return code
     except KeyboardInterrupt:
         print("swarm-des: interrupted", file=sys.stderr)
@@ -118,6 +126,12 @@ def _guarded_main(argv: list[str]) -> int:
         where = exc.filename if exc.filename else "output"
         _say(f"swarm-des: error: cannot write {where}: {exc.strerror or exc}")
         return 2
+
+
+def _hold_signals() -> None:
+    """Block SIGINT and SIGTERM for the rest of the process (they stay pending, unhandled)."""
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
 
 
 def _silence_stdout() -> None:

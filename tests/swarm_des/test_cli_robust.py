@@ -196,6 +196,35 @@ def test_ctrl_c_in_the_first_second_of_any_command(tmp_path):
                 assert err.strip().splitlines()[-1] == "swarm-des: interrupted"
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_just_after_the_work_is_done_is_never_a_death_by_signal(tmp_path, sig):
+    # The tear-down after a sweep (its worker pool joined, the interpreter finalised) takes
+    # about a tenth of a second, and Python restores the default handlers in it: a signal
+    # sent 30-100 ms after the "done" line ended the process by that signal (status -2)
+    # after its output was complete. CI met this in the test above.
+    for k, delay in enumerate((0.0, 0.03, 0.06, 0.1)):
+        proc = subprocess.Popen(
+            [*CLI, "sweep", "gossip", "--out", str(tmp_path / f"s{k}")], env=ENV,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        err = ""
+        for line in proc.stderr:
+            err += line
+            if " done, " in line:
+                break
+        time.sleep(delay)
+        proc.send_signal(sig)
+        err += proc.communicate(timeout=60)[1]
+        assert "Traceback" not in err, (delay, err)
+        said = "swarm-des: interrupted" if sig == signal.SIGINT else "swarm-des: terminated"
+        code = 130 if sig == signal.SIGINT else 143
+        last = err.strip().splitlines()[-1]
+        assert proc.returncode in (0, code), (delay, proc.returncode, err)
+        assert proc.returncode == 0 or last == said, (delay, err)
+        assert (tmp_path / f"s{k}").is_dir()
+
+
 def test_main_called_from_python_leaves_sigterm_as_it_was() -> None:
     from swarm_des.cli import main
 
