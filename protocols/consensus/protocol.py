@@ -100,6 +100,17 @@ class ConsensusParams:
     eager_update : bool
         Update (and re-send) as soon as *every* neighbour has sent something new, instead of
         waiting for the next tick; ticks still update on partial news (liveness under loss).
+    eager_lag : int
+        An eager update also waits until every neighbour's news echoes a version of ours
+        at most this many updates old (0 = never waits): however many messages are in
+        flight, a robot makes at most about this many updates per round trip. Without it,
+        a robot whose neighbours' messages arrived faster than they answered it averaged
+        its fresh state with theirs from a latency ago, over and over: a delay line. On a
+        4-cycle with a constant latency (a case Hypothesis drew: seed 2009, d = 9, seven
+        perturbed copies) each robot made 1,000 updates a second, the two halves held
+        options 2 and 3 in antiphase for ever and the message rate grew without bound
+        (76,000 sent by 12 s, 235,000 a second by 200 s), never committing. 1 is a strict
+        round (as in lock-step) and slows first agreement by 15-30 %.
     push_majority : bool
         While a robot's group-size estimate is over half of N, it re-sends its state at
         once when its subtree count changed (not at the next tick): the end-game
@@ -186,6 +197,7 @@ class ConsensusParams:
     wave_quorum: float = 0.75
     patience: float = 1.0
     eager_update: bool = True
+    eager_lag: int = 3
     senior_leader: bool = False
     silence: float = 3.0
     tie_patience: float = 1.0
@@ -198,7 +210,7 @@ class ConsensusParams:
     def __post_init__(self) -> None:
         check_fields(
             self,
-            integers={"decisions": 2, "heartbeat": 1, "root": 0, "leader_beat": 0},
+            integers={"decisions": 2, "heartbeat": 1, "root": 0, "leader_beat": 0, "eager_lag": 0},
             choices={"host_weight": ("group", "one")},
             positive=("rto", "wave_fallback"),
             non_negative=(
@@ -258,6 +270,7 @@ class ConsensusRobot(Protocol):
         self._eager_groups = params.eager_groups
         self._push_majority = params.push_majority
         self._eager_update = params.eager_update
+        self._eager_lag = params.eager_lag
         self._beats = params.leader_beat > 0
         self._flip_update = params.update_on_flip
         self._flip_gap = params.flip_gap  # (read on every state message, as the flags above)
@@ -445,7 +458,7 @@ class ConsensusRobot(Protocol):
                 )
                 if flip:
                     self._flip_at = ctx.now
-                if need > 0 and (news >= need or flip):
+                if need > 0 and (flip or (news >= need and self._answered())):
                     version = self.version
                     self._update(ctx)  # a full round of news: no reason to wait for the tick
                     if self.version != version:
@@ -455,6 +468,20 @@ class ConsensusRobot(Protocol):
         wave = self.wave
         if not wave.voted and wave.awaiting_vote:  # (voted: an attribute, read first)
             self._reconsider_vote(ctx)
+
+    def _answered(self) -> bool:
+        """Whether every changing neighbour's latest message echoes a version of ours at most
+        ``eager_lag`` updates old: its news answers our recent state (not a delay line)."""
+        lag = self._eager_lag
+        if lag == 0:
+            return True
+        me, before, fixed = self.me, self.version - lag, self._fixed
+        nb_msg = self._nb_msg
+        for j in self.neighbours:
+            m = nb_msg.get(j)
+            if m is not None and j not in fixed and m.echo.get(me, -1) < before:
+                return False
+        return True
 
     def _push(self, ctx: Context) -> None:
         """A neighbour's group report changed: recompute ours, and send it if it changed

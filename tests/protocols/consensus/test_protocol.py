@@ -15,6 +15,7 @@ from protocols.consensus.protocol import NO_WAVE, ConsensusParams, ConsensusRobo
 from protocols.consensus.run import _entropy_sum, run_consensus_sim
 from protocols.oracles.lockstep import legacy_rng
 from swarm_des.config import RadioConfig
+from swarm_des.simulation import Simulation
 from swarm_des.networks import (
     generate_network,
     load_network,
@@ -105,6 +106,64 @@ def test_property_every_robot_commits_the_same_decision(pl, seed, d, radio, data
         until=CAP,
     )
     assert out.message is None, out.message
+
+
+def _storm_case(lag: int):
+    """The case Hypothesis drew that stormed: a 4-cycle, a constant latency, 20 %
+    duplication and seven perturbed copies (the saved example, replayed exactly)."""
+    import networkx as nx
+
+    from swarm_des.networks import Placement
+    from swarm_des.schedule import Perturbation, Schedule
+
+    a, b = 1.4115223689149765, 1.0307611844574882
+    pl = Placement(
+        positions=np.array([(a, b), (b, a), (0.65, b), (b, 0.65)]), comm_range=0.65,
+        arena=(2.0615223689149764, 2.0615223689149764), graph=nx.cycle_graph(4),
+    )  # fmt: skip
+    copies = [
+        (45, "duplicate", 0.03116287341956093, 0, 3), (100, "lose", 0.0, 0, 1),
+        (155, "lose", 0.0, 3, 2), (330, "duplicate", 0.46429987002649475, 0, 1),
+        (395, "delay", 2.225073858507203e-309, 0, 3), (461, "delay", 1.0023055959941853e-274, 2, 3),
+        (632, "duplicate", 0.37255184746006526, 2, 1),
+    ]  # fmt: skip
+    schedule = Schedule(
+        tuple(
+            Perturbation(c, act, delay, kind="State", sender=i, receiver=j)
+            for c, act, delay, i, j in copies
+        )
+    )
+    radio = RadioConfig(latency="const:0.036301785322517634", duplication=0.2)
+    return Simulation(
+        pl.swarm_config(awake=True, radio=radio),
+        lambda i: ConsensusRobot(ConsensusParams(decisions=9, eager_lag=lag)),
+        seed=2009,
+        positions=pl.positions,
+        schedule=schedule.source(),
+    )
+
+
+def test_a_delay_line_storm_dies_once_eager_updates_wait_for_echoes():
+    # Without the wait (eager_lag 0) each robot averaged its fresh state with its
+    # neighbours' from a latency ago, 1,000 times a second: the halves of the cycle held
+    # two options in antiphase and the message rate grew without bound
+    def done(s: Simulation) -> bool:
+        return all(p.committed >= 0 for p in s.protocols)
+
+    sim = _storm_case(lag=0)
+    first = sim.run(until=3.0, stop_when=done).metrics["messages_sent"]
+    second = sim.run(until=6.0, stop_when=done).metrics["messages_sent"] - first
+    assert not done(sim)
+    assert first > 3_000 and second > 3 * first  # 4,726 then 14,638: a storm that grows
+    # the same storm, three seconds in, with the wait switched on: it dies out and they commit
+    sim = _storm_case(lag=0)
+    before = sim.run(until=3.0).metrics["messages_sent"]
+    for robot in sim.protocols:
+        robot._eager_lag = ConsensusParams().eager_lag
+    result = sim.run(until=10.0, stop_when=done)
+    assert result.stop_reason == "stop_when" and sim.env.now < 4.0
+    assert result.metrics["messages_sent"] - before < 500
+    assert len({p.committed for p in sim.protocols}) == 1
 
 
 def test_survives_heavy_loss_and_duplication():
