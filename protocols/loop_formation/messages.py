@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 __all__ = [
@@ -20,6 +22,10 @@ __all__ = [
 ]
 
 
+#: No wall sensed yet (the ``walls`` field of a beacon).
+NO_WALLS = (-math.inf, -math.inf, -math.inf, -math.inf)
+
+
 @dataclass(frozen=True, slots=True)
 class LoopBeacon:
     """A loop robot's periodic broadcast: what climbers need, and the membership set."""
@@ -34,6 +40,10 @@ class LoopBeacon:
     #: bitmask of the robots that have asked a loop robot for a slot (grow-only): alive and
     #: on their way in, so the founder's wait for absent robots starts again
     reached: int = 0
+    #: the latest time any loop robot sensed each wall (+x, -x, +y and -y inward normal;
+    #: -inf: never): relayed round the loop, so the whole loop drifts off the walls it grows
+    #: against (``LoopFormationParams.drift``)
+    walls: tuple[float, float, float, float] = NO_WALLS
 
 
 @dataclass(frozen=True, slots=True)

@@ -65,6 +65,7 @@ from protocols.loop_formation.messages import (
     LoopBeacon,
     LoopBridge,
     LoopBridgeAck,
+    NO_WALLS,
     PairAck,
     PairCancel,
     PairNack,
@@ -210,6 +211,15 @@ class LoopFormationParams:
         the loop crumpled (turning number 3, ``run loop-formation --robots 300``). With
         the push (1.0) seeds 0-2 formed simple loops (turning 1) in 627-730 s; 0 turns it
         off.
+    drift : float
+        Speed (per wall) at which every loop robot drifts away from the walls the loop has
+        been pressed against in the last ``drift_hold`` seconds (a deviation from the
+        reference). A crowded loop robot (a side shorter than ``crowd * spacing``) that
+        senses a wall stamps it, and the stamps travel round the loop in the
+        beacons, so the whole loop moves off a wall rather than only the robots against it.
+        Not once a crash is known (its repair drives to the crashed body). 0 turns it off.
+    drift_hold : float
+        Seconds a wall contact keeps the loop drifting away from that wall.
     """
 
     spacing: float = 0.52
@@ -235,6 +245,8 @@ class LoopFormationParams:
     absent_factor: float = 2.0
     home_leash: float = 0.0
     expand: float = 1.0
+    drift: float = 0.1
+    drift_hold: float = 20.0
 
     def __post_init__(self) -> None:
         check_fields(
@@ -242,13 +254,25 @@ class LoopFormationParams:
             positive=(
                 "spacing", "beacon_period", "fresh", "crowd", "retry", "rto", "count_every",
                 "poll", "lost_pair", "rest_poll", "silence", "absent", "absent_factor",
+                "drift_hold",
             ),
             non_negative=(
                 "dead_zone", "k_lin", "k_bend", "side_margin", "grace", "wall_gain", "home_leash",
-                "wander", "expand",
+                "wander", "expand", "drift",
             ),
             ranges=("disperse",),
         )  # fmt: skip
+
+
+#: Inward normals of the arena's walls, in the order of ``LoopBeacon.walls``.
+_WALL_NORMALS = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
+
+
+def _wall_index(nx: float, ny: float) -> int:
+    """Which of the four walls has inward normal (nx, ny)."""
+    if abs(nx) >= abs(ny):
+        return 0 if nx > 0.0 else 1
+    return 2 if ny > 0.0 else 3
 
 
 @dataclass(slots=True)
@@ -310,6 +334,7 @@ class LoopFormer:
         self._wave_out: float | None = None  # when the outstanding counting wave started
         self._seen_partner = 0.0  # last time both loop neighbours were sensed
         self._last_beacon = -math.inf
+        self.walls = NO_WALLS  # when a loop robot last sensed each wall (see LoopBeacon)
         self._wave_limit = 2.0 + 0.1 * robots
         # crash repair: robots presumed crashed (bitmask, grow-only), since when an
         # unanswered partner has been asked, and the founder's growth clock
@@ -753,6 +778,7 @@ class LoopFormer:
                 self.dead,
                 self._founder,
                 self.reached,
+                self.walls,
             )
         )
 
@@ -766,6 +792,8 @@ class LoopFormer:
         if self.state == "on-loop":
             self.members |= msg.members
             self.reached |= msg.reached
+            if msg.walls != self.walls:
+                self.walls = tuple(map(max, self.walls, msg.walls))  # type: ignore[assignment]
         if msg.dead & ~self.dead:
             self.dead |= msg.dead
 
@@ -969,16 +997,43 @@ class LoopFormer:
             fx, fy = fx + ox, fy + oy
         # Keep the loop off the walls: a climber orbits a loop robot at the spacing, and a
         # wall closer than that would pin it (the reference lets robots leave the world).
-        for wall in ctx.sense_walls():
+        walls = ctx.sense_walls()
+        for wall in walls:
             push = p.wall_gain * (ctx.config.sensing_range - wall.dist)
             fx, fy = fx + push * wall.nx, fy + push * wall.ny
+        dx = dy = 0.0
+        if p.drift > 0.0 and not self.dead:
+            # (not while a crash is known: its repair drives to the crashed body, which a
+            # drifting loop would leave behind)
+            dx, dy = self._drift(ctx.now, walls if crowded else ())
         mag = math.hypot(fx, fy)
         if (0.5 * mag < p.dead_zone and not crowded) or mag < 1e-12:
-            ctx.set_velocity(0.0, 0.0)
+            ctx.set_velocity(dx, dy)
             return True
-        # the fixed step of the reference, as a speed
-        ctx.set_velocity(ctx.config.speed * fx / mag, ctx.config.speed * fy / mag)
+        # the fixed step of the reference, as a speed (plus the drift, within the speed)
+        speed = ctx.config.speed
+        vx, vy = speed * fx / mag + dx, speed * fy / mag + dy
+        v = math.hypot(vx, vy)
+        if v > speed:
+            vx, vy = vx * speed / v, vy * speed / v
+        ctx.set_velocity(vx, vy)
         return False
+
+    def _drift(self, now: float, walls: Any) -> tuple[float, float]:
+        """Stamp the walls we are pressed against; the drift away from those touched lately."""
+        if walls:
+            stamps = list(self.walls)
+            for wall in walls:
+                stamps[_wall_index(wall.nx, wall.ny)] = now
+            self.walls = tuple(stamps)  # type: ignore[assignment]
+        p = self.params
+        since = now - p.drift_hold
+        dx = dy = 0.0
+        for k, stamp in enumerate(self.walls):
+            if stamp >= since:
+                nx, ny = _WALL_NORMALS[k]
+                dx, dy = dx + p.drift * nx, dy + p.drift * ny
+        return dx, dy
 
     def _on_insert_req(self, ctx: Context, sender: int, msg: InsertReq) -> None:
         self.reached |= 1 << sender

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from protocols.loop_formation.protocol import (
@@ -20,10 +21,11 @@ from protocols.loop_formation.protocol import (
     SetLeft,
     SetLeftAck,
 )
+from protocols.loop_formation.messages import NO_WALLS
 from protocols.loop_formation.run import loop_formed, run_loop_formation
 from swarm_des.config import RadioConfig, SwarmConfig
 from swarm_des.testing import FakeContext
-from swarm_des.world import Neighbour
+from swarm_des.world import Neighbour, Wall
 
 N = 30
 
@@ -205,6 +207,75 @@ def test_a_crowded_loop_robot_steers_out_of_the_loop() -> None:
         stage._steer_loop(ctx)
         vx, vy = ctx.velocity
         assert vx > 0.0 and outward[0] < vy / ctx.config.speed < outward[1], (expand, vx, vy)
+
+
+def _at_rest_on_a_circle(ctx: FakeContext, side: float = 0.52) -> LoopFormer:
+    """Robot 5 between 4 and 6 at the circle's angle with both sides ``side`` (at rest if
+    0.52, crowded if short), interior up (+y)."""
+    beta = math.pi / N
+    c, s = side * math.cos(beta), side * math.sin(beta)
+    ctx.neighbours = (nb(4, -c, s), nb(6, c, s))
+    stage = on_loop(5, 4, 6, 6, ctx)
+    stage.members = (1 << N) - 1
+    return stage
+
+
+def test_the_loop_drifts_off_a_wall_a_crowded_robot_was_pressed_against() -> None:
+    drift = LoopFormationParams().drift
+    ctx = FakeContext(id=5)
+    me = _at_rest_on_a_circle(ctx)
+    assert me._steer_loop(ctx) and ctx.velocity == (0.0, 0.0)  # at rest, nothing known
+    # a wall in sensing range is not pressure while the sides are long: no stamp
+    ctx.walls = (Wall(1.0, 0.0, 0.5),)
+    me._steer_loop(ctx)
+    assert me.walls == NO_WALLS
+    # crowded beside the wall (inward normal +x): stamped, beaconed, drifting off it
+    crowded_ctx = FakeContext(id=5, walls=(Wall(1.0, 0.0, 0.5),))
+    crowded_ctx.now = 10.0
+    crowded = _at_rest_on_a_circle(crowded_ctx, side=0.3)
+    crowded._steer_loop(crowded_ctx)
+    assert crowded.walls == (10.0, -math.inf, -math.inf, -math.inf)
+    crowded._beacon(crowded_ctx)
+    beacon = crowded_ctx.broadcasts[-1]
+    assert beacon.walls == crowded.walls
+    # a robot far from any wall hears of it and drifts the same way, at rest or not
+    ctx.walls, ctx.now = (), 11.0
+    me.message(ctx, 3, beacon)
+    assert me.walls == beacon.walls
+    assert me._steer_loop(ctx) and ctx.velocity == (drift, 0.0)
+    # an older stamp never replaces a newer one; once drift_hold has passed it stops
+    me.message(ctx, 3, LoopBeacon(3, 2, 4, 4, 0, walls=(5.0, -math.inf, 8.0, -math.inf)))
+    assert me.walls == (10.0, -math.inf, 8.0, -math.inf)
+    ctx.now = 10.0 + LoopFormationParams().drift_hold + 0.1
+    assert me._steer_loop(ctx) and ctx.velocity == (0.0, 0.0)
+    # not while a crash is known: the repair drives to the crashed body
+    ctx.now = 11.0
+    me.dead = 1 << 17
+    assert me._steer_loop(ctx) and ctx.velocity == (0.0, 0.0)
+
+
+@pytest.mark.slow
+def test_a_loop_grown_in_a_corner_stays_simple() -> None:
+    # 200 robots packed in a disc at (35.5, 4) in the 39.5-wide arena (where a mission's
+    # network may gather): without the drift this loop folded (turning 2; seed 1 at (4,
+    # 4): 3), pressed into the walls as it grew
+    n, side, spacing = 200, 39.5, 0.52
+    rng = np.random.default_rng([5, 7])
+    pts = sorted(
+        ((i + 0.5 * (j % 2)) * spacing, j * spacing * math.sqrt(3) / 2)
+        for i in range(-20, 21)
+        for j in range(-20, 21)
+    )
+    pts = sorted(pts, key=lambda p: p[0] ** 2 + p[1] ** 2)[:n]
+    positions = np.array(pts) + (35.5, 4.0) + rng.normal(0.0, 0.02, (n, 2))
+    roles = np.random.default_rng([5, 0x100F]).permutation(n).tolist()
+    cfg = SwarmConfig(robots=n, arena=(side, side), dormant=(0.0, 0.0))
+    out = run_loop_formation(
+        n, seed=5, config=cfg, roles=roles, positions=positions,
+        params=LoopFormationParams(home_leash=1.0), until=900.0,
+    )  # fmt: skip
+    assert out.completed and out.simple and out.turning == 1
+    assert out.sides[0] > 0.35
 
 
 def test_a_growing_loop_of_100_keeps_its_sides() -> None:
