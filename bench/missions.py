@@ -114,7 +114,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", default="30,100,300", help="comma-separated robot counts")
     parser.add_argument("--mission", default="full", choices=("full", "loop-first"))
-    parser.add_argument("--seeds", type=int, default=1, help="seeds 0..S-1 per robot count")
+    parser.add_argument("--seeds", type=int, default=1, help="how many seeds per robot count")
+    parser.add_argument("--first-seed", type=int, default=0, help="seeds run from this one on")
     parser.add_argument("--until", type=float, default=6000.0, help="simulated-time cap")
     args = parser.parse_args()
     print(
@@ -123,7 +124,7 @@ def main() -> None:
     )
     runs = []
     for n in (int(x) for x in args.robots.split(",")):
-        for seed in range(args.seeds):
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
             r = bench(n, seed, args.mission, args.until)
             runs.append(r)
             print(
