@@ -209,6 +209,20 @@ class RobotContext:
         self._sense_t, self._sense_val = now, val
         return val
 
+    def sense_robot(self, j: int) -> Neighbour | None:
+        """Robot ``j`` if it is within sensing range: its entry of :meth:`sense`, or None.
+
+        The same answer as looking ``j`` up in :meth:`sense` (with noise, exactly that),
+        for a robot that needs one or two robots it knows by id: it costs no search."""
+        now = self._env.now
+        if now == self._sense_t:
+            return next((nb for nb in self._sense_val if nb.id == j), None)
+        cfg = self.config
+        if cfg.range_noise or cfg.bearing_noise:  # (the noise draws follow sense())
+            return next((nb for nb in self.sense() if nb.id == j), None)
+        rel = self._world.relative(self.id, j, now, cfg.sensing_range)
+        return None if rel is None else Neighbour(j, *rel)
+
     def _noisy(self, found: list[tuple[int, float, float, float]]) -> tuple[Neighbour, ...]:
         n = len(found)
         ids = [f[0] for f in found]

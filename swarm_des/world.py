@@ -423,6 +423,18 @@ class World:
         self._last[i] = (t, radius, self._placed, found)
         return found
 
+    def relative(self, i: int, j: int, t: float, radius: float) -> tuple[float, float, float] | None:
+        """Robot ``j`` relative to robot ``i`` at ``t`` as ``(dx, dy, dist)``, or None if it is
+        farther than ``radius``: the entry :meth:`within` would list for it, the same floats,
+        without a search."""
+        xi, yi = self.position(i, t)
+        xj, yj = self.position(j, t)
+        dx, dy = xj - xi, yj - yi
+        d2 = dx * dx + dy * dy
+        if d2 <= radius * radius and j != i:
+            return dx, dy, math.sqrt(d2)
+        return None
+
     def _search(self, i: int, t: float, radius: float) -> list[tuple[int, float, float, float]]:
         if radius > self._range:
             raise ValueError(f"query radius {radius} exceeds the indexed range {self._range}")

@@ -241,6 +241,9 @@ class StageContext:
     def sense(self) -> Any:
         return self._ctx.sense()
 
+    def sense_robot(self, j: int) -> Any:
+        return self._ctx.sense_robot(j)
+
     def sense_walls(self) -> Any:
         return self._ctx.sense_walls()
 

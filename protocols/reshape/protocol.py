@@ -226,12 +226,11 @@ class LoopReshaper:
         if self.bridging is not None:
             self._seek_body(ctx)
             return
-        rel_l = rel_r = None
-        for nb in ctx.sense():
-            if nb.id == self.left:
-                rel_l = (nb.dx, nb.dy)
-            elif nb.id == self.right:
-                rel_r = (nb.dx, nb.dy)
+        # only the two neighbours matter: asked for by id, not found in a search
+        nb_l, nb_r = ctx.sense_robot(self.left), ctx.sense_robot(self.right)
+        rel_l = None if nb_l is None else (nb_l.dx, nb_l.dy)
+        # (a loop of two has one neighbour on both sides: it counts as the left, as ever)
+        rel_r = None if nb_r is None or self.right == self.left else (nb_r.dx, nb_r.dy)
         if rel_l is None or rel_r is None:
             self._lost(ctx, rel_l, rel_r)
             return

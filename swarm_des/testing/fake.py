@@ -77,6 +77,9 @@ class FakeContext:
     def sense(self) -> tuple[Neighbour, ...]:
         return self.neighbours
 
+    def sense_robot(self, j: int) -> Neighbour | None:
+        return next((nb for nb in self.neighbours if nb.id == j), None)
+
     def sense_walls(self) -> tuple[Wall, ...]:
         return self.walls
 

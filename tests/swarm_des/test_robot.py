@@ -169,3 +169,42 @@ def test_sensing_noise_perturbs_but_keeps_ids():
     sim = make(n=2, positions=pos, range_noise=0.01, bearing_noise=0.01)
     n = sim.robots[0].sense()[0]
     assert n.id == 1 and n.dist != 0.5 and abs(n.dist - 0.5) < 0.06
+
+
+class Asker(Protocol):
+    """Wanders (some robots stop for a while), and on every tick asks for every robot by
+    id before sensing the neighbourhood: the two answers must be the same floats."""
+
+    def __init__(self):
+        self.mismatches = []
+        self.asked = self.found = 0
+
+    def on_tick(self, ctx):
+        n = ctx.config.robots
+        by_id = [ctx.sense_robot(j) for j in range(n)]  # first: no cached sense() to read
+        sensed = {nb.id: nb for nb in ctx.sense()}
+        for j in range(n):
+            want = sensed.get(j)
+            self.asked += 1
+            self.found += want is not None
+            if by_id[j] != want:
+                self.mismatches.append((ctx.now, ctx.id, j, by_id[j], want))
+        if ctx.rng.random() < 0.1:
+            speed = 0.0 if ctx.rng.random() < 0.3 else ctx.config.speed
+            a = ctx.rng.uniform(0.0, 2.0 * np.pi)
+            ctx.set_velocity(speed * np.cos(a), speed * np.sin(a))
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.02])
+def test_sense_robot_is_that_robot_in_sense(noise):
+    # movers and robots at rest, walls folding the motion, robots out of range (None),
+    # and with noise the same draws as sense() (robots with noise fall back to it)
+    config = SwarmConfig(
+        robots=40, arena=(4.0, 4.0), dormant=(0.0, 0.0), range_noise=noise, bearing_noise=noise
+    )
+    sim = Simulation(config, lambda i: Asker(), seed=7)
+    sim.run(until=10.0)
+    robots = sim.protocols
+    assert sum(p.asked for p in robots) > 100_000
+    assert 0 < sum(p.found for p in robots) < sum(p.asked for p in robots)
+    assert [m for p in robots for m in p.mismatches] == []
