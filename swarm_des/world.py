@@ -423,12 +423,23 @@ class World:
         self._last[i] = (t, radius, self._placed, found)
         return found
 
-    def relative(self, i: int, j: int, t: float, radius: float) -> tuple[float, float, float] | None:
-        """Robot ``j`` relative to robot ``i`` at ``t`` as ``(dx, dy, dist)``, or None if it is
-        farther than ``radius``: the entry :meth:`within` would list for it, the same floats,
-        without a search."""
-        xi, yi = self.position(i, t)
-        xj, yj = self.position(j, t)
+    def relative(
+        self, i: int, j: int, t: float, radius: float
+    ) -> tuple[float, float, float] | None:
+        """Robot ``j`` relative to robot ``i`` at ``t`` as ``(dx, dy, dist)``, or None if it
+        is farther than ``radius``: the entry :meth:`within` would list for it, the same
+        floats, without a search."""
+        # :meth:`position` of both, inlined (the reshaper asks twice per tick per robot)
+        w, h = self.width, self.height
+        x0, y0, t0, vx, vy = self._x0, self._y0, self._t0, self._vx, self._vy
+        xi, yi, vxi, vyi = x0[i], y0[i], vx[i], vy[i]
+        if vxi != 0.0 or vyi != 0.0:
+            dt = t - t0[i]
+            xi, yi = _fold_scalar(xi + vxi * dt, w), _fold_scalar(yi + vyi * dt, h)
+        xj, yj, vxj, vyj = x0[j], y0[j], vx[j], vy[j]
+        if vxj != 0.0 or vyj != 0.0:
+            dt = t - t0[j]
+            xj, yj = _fold_scalar(xj + vxj * dt, w), _fold_scalar(yj + vyj * dt, h)
         dx, dy = xj - xi, yj - yi
         d2 = dx * dx + dy * dy
         if d2 <= radius * radius and j != i:

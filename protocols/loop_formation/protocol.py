@@ -59,13 +59,13 @@ from protocols.base import Context
 from protocols.blocks.ring import RingAck, RingRelay, RingToken
 from protocols.blocks.stage import StageProtocol
 from protocols.loop_formation.messages import (
+    NO_WALLS,
     InsertAck,
     InsertNack,
     InsertReq,
     LoopBeacon,
     LoopBridge,
     LoopBridgeAck,
-    NO_WALLS,
     PairAck,
     PairCancel,
     PairNack,

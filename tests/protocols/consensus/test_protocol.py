@@ -15,12 +15,12 @@ from protocols.consensus.protocol import NO_WAVE, ConsensusParams, ConsensusRobo
 from protocols.consensus.run import _entropy_sum, run_consensus_sim
 from protocols.oracles.lockstep import legacy_rng
 from swarm_des.config import RadioConfig
-from swarm_des.simulation import Simulation
 from swarm_des.networks import (
     generate_network,
     load_network,
     place_network,
 )
+from swarm_des.simulation import Simulation
 from swarm_des.testing import (
     FakeContext,
     HypothesisSchedule,

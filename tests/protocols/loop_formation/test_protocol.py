@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from protocols.loop_formation.messages import NO_WALLS
 from protocols.loop_formation.protocol import (
     InsertAck,
     InsertNack,
@@ -21,7 +22,6 @@ from protocols.loop_formation.protocol import (
     SetLeft,
     SetLeftAck,
 )
-from protocols.loop_formation.messages import NO_WALLS
 from protocols.loop_formation.run import loop_formed, run_loop_formation
 from swarm_des.config import RadioConfig, SwarmConfig
 from swarm_des.testing import FakeContext
