@@ -959,12 +959,14 @@ class LoopFormer:
 
     def _steer_loop(self, ctx: Context) -> bool:
         """Keep the spacing (SMA); return whether the robot stands still in the dead zone."""
-        sensed = {nb.id: (nb.dx, nb.dy) for nb in ctx.sense()}
+        sensed = {}  # only the two neighbours matter: asked for by id, not searched for
         for j in (self.left, self.right):
-            if j in sensed:
+            nb = ctx.sense_robot(j)
+            if nb is not None:
+                sensed[j] = (nb.dx, nb.dy)
                 # remember the midpoint: a lost neighbour (sensing is symmetric) heads for
                 # the same point, so the two meet again
-                self._last_rel[j] = (0.5 * sensed[j][0], 0.5 * sensed[j][1])
+                self._last_rel[j] = (0.5 * nb.dx, 0.5 * nb.dy)
         p = self.params
         if self.left not in sensed or self.right not in sensed:
             # a neighbour out of range: head for the midpoint last shared with it
