@@ -230,9 +230,12 @@ def test_main_called_from_python_leaves_sigterm_as_it_was() -> None:
 
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
     hook = sys.unraisablehook
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, [])
     assert main(["run", "gossip", "--robots", "6", "--seed", "1", "--quiet", "--json"]) == 0
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
     assert sys.unraisablehook is hook
+    # the console script holds Ctrl-C once its work is done; a caller's process must not
+    assert signal.pthread_sigmask(signal.SIG_BLOCK, []) == mask
 
 
 class _Dying:
