@@ -104,11 +104,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _guarded_main(argv: list[str], hold_at_end: bool = False) -> int:
     """:func:`main` without the signal set-up: one line and an exit code for every error.
 
-    With ``hold_at_end`` (the console script), Ctrl-C and SIGTERM are held once the command
-    has done its work: the interpreter's tear-down (joining a sweep's worker pool takes a
-    tenth of a second) restores the default handlers, and a signal then ended the process
-    by SIGINT after its output was complete. Held, the signal dies with the process and
-    the exit code is the command's."""
+    With ``hold_at_end`` (the console script), Ctrl-C and SIGTERM are ignored once the
+    command has done its work: the interpreter's tear-down (joining a sweep's worker pool
+    takes a tenth of a second) restores the default handlers, and a signal then ended the
+    process by SIGINT after its output was complete. Now the exit code is the command's."""
     try:
         code = _main(argv)
         sys.stdout.flush()  # a full disk or a closed pipe shows here, not at exit
@@ -129,9 +128,15 @@ def _guarded_main(argv: list[str], hold_at_end: bool = False) -> int:
 
 
 def _hold_signals() -> None:
-    """Block SIGINT and SIGTERM for the rest of the process (they stay pending, unhandled)."""
-    if hasattr(signal, "pthread_sigmask"):
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    """Ignore SIGINT and SIGTERM for the rest of the process.
+
+    Ignored, not blocked: a mask is the main thread's only, and a thread still alive in
+    the tear-down (a sweep's pool manager) would take the signal; and the interpreter's
+    tear-down restores the default action of every signal with a Python handler, but
+    leaves an ignored one ignored. A signal that arrived just before is dropped too:
+    Python does not call a handler that is no longer set."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 def _silence_stdout() -> None:

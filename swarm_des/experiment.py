@@ -375,14 +375,17 @@ def _run_process_pool(
                 nxt = next(queue, None)
                 if nxt is not None:
                     pending.add(pool.submit(run_batch, nxt))
+        # inside the try: a Ctrl-C while the idle workers are told to exit left them
+        # waiting for work, and the interpreter's exit then joined them for ever
+        pool.shutdown(wait=True)
     except BaseException:
         for f in pending:
             f.cancel()
-        for proc in list(getattr(pool, "_processes", {}).values()):
+        # (None once a shutdown has finished)
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
             proc.terminate()  # runs in flight are lost; finished ones are stored
         pool.shutdown(wait=True, cancel_futures=True)
         raise
-    pool.shutdown(wait=True)
 
 
 def _run_dask(

@@ -172,3 +172,38 @@ def test_sigkill_loses_only_runs_in_flight_and_leaves_no_workers(tmp_path):
     assert all(after[k] == done[k] for k in done)  # finished runs were not run again
     frame = pd.read_parquet(out / "results.parquet")
     assert len(frame) == 20 and frame["key"].is_unique and (frame["status"] == "ok").all()
+
+
+def test_ctrl_c_while_the_pool_shuts_down_ends_its_workers(monkeypatch):
+    # Ctrl-C landing in the final shutdown (after the last run came back) left the idle
+    # workers waiting for work, and the interpreter's exit then joined them for ever
+    from concurrent.futures import ProcessPoolExecutor
+
+    from swarm_des import experiment
+
+    pools = []
+    real = ProcessPoolExecutor.shutdown
+
+    def interrupted(self, wait=True, *, cancel_futures=False):
+        if not pools:
+            # the pool itself is kept: collected, it would stop its workers, which the
+            # interpreter's exit does not wait for
+            pools.append((self, list(self._processes.values())))
+            raise KeyboardInterrupt  # as if Ctrl-C came in the middle of it
+        return real(self, wait, cancel_futures=cancel_futures)
+
+    monkeypatch.setattr(ProcessPoolExecutor, "shutdown", interrupted)
+    runs = plan("gossip", grid={"loss": [0.0, 0.1]}, seeds=[1], settings={"robots": 8})
+    with pytest.raises(KeyboardInterrupt):
+        experiment._run_process_pool([[r] for r in runs], 2, lambda record: None)
+    pool, workers = pools[0]
+    try:
+        assert len(workers) == 2
+        deadline = time.monotonic() + 10.0
+        while any(p.is_alive() for p in workers) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not any(p.is_alive() for p in workers)
+    finally:
+        for p in workers:
+            p.kill()
+        real(pool, True, cancel_futures=True)
