@@ -133,8 +133,8 @@ def _hold_signals() -> None:
     Ignored, not blocked: a mask is the main thread's only, and a thread still alive in
     the tear-down (a sweep's pool manager) would take the signal; and the interpreter's
     tear-down restores the default action of every signal with a Python handler, but
-    leaves an ignored one ignored. A signal that arrived just before is dropped too:
-    Python does not call a handler that is no longer set."""
+    leaves an ignored one ignored. (A signal that arrived just before is still handled:
+    ``signal.signal`` runs pending handlers first, so it is reported as an interruption.)"""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
