@@ -4,6 +4,7 @@ Usage::
 
     python bench/missions.py                      # full mission, N = 30, 100, 300
     python bench/missions.py --robots 30,100 --mission loop-first --seeds 3
+    python bench/missions.py --robots 300 --seeds 2 --first-seed 5   # seeds 5 and 6
 
 Prints one line per run and per stage, then the growth laws: for each stage and for the whole
 run, the exponent ``b`` of the least-squares fit ``y = a N^b`` of the median simulated time and

@@ -46,6 +46,13 @@ def test_never_leaves_arena_and_index_matches_brute_force(n, seed, times):
         pos = w.positions(t)
         assert (pos >= 0).all() and (pos[:, 0] <= 3).all() and (pos[:, 1] <= 3).all()
         _assert_queries_match_brute_force(w, t)
+        # a robot asked for by id is its entry of the search, the same floats (walls fold
+        # the motion of most robots by t = 20), or None when out of range or itself
+        for i in range(n):
+            listed = {f[0]: f[1:] for f in w.within(i, t, 0.65)}
+            assert [w.relative(i, j, t, 0.65) for j in range(n)] == [
+                listed.get(j) for j in range(n)
+            ]
 
 
 def test_static_swarm_never_rebuilds_index():
