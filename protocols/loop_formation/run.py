@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,9 +17,23 @@ from swarm_des.trace import RunResult
 __all__ = ["LoopFormationOutcome", "loop_arena_side", "loop_formed", "run_loop_formation"]
 
 
-def loop_arena_side(robots: int) -> float:
-    """Side of the square arena of the demos for ``robots`` robots: 8 (N/30)^(1/1.3)."""
-    return round(8.0 * (robots / 30.0) ** (1.0 / 1.3), 3)
+#: The demos' arena is at least this many times the diameter of a round loop of N robots.
+LOOP_ROOM = 1.2
+
+
+def loop_arena_side(robots: int, spacing: float = LoopFormationParams.spacing) -> float:
+    """Side of the square arena of the demos for ``robots`` robots.
+
+    8 (N/30)^(1/1.3), as in the other demos, or :data:`LOOP_ROOM` times the diameter of a
+    round loop of N robots ``spacing`` apart (N spacing / pi) where that is larger. The first
+    grows as N^0.77 and the loop as N: the second takes over from about 110 robots on, and
+    from about 240 on a round loop would not fit the first at all (at 1,000 robots it is
+    165.5 across and the first side 118.7, shorter than a quarter of the loop's length; the
+    loop formed there compressed and wound round twice, seed 0). Up to 100 robots (the
+    30- and 100-robot demos) the side is as before.
+    """
+    base = 8.0 * (robots / 30.0) ** (1.0 / 1.3)
+    return round(max(base, LOOP_ROOM * robots * spacing / math.pi), 3)
 
 
 def loop_formed(stages: list[Any], roles: list[int]) -> bool:

@@ -22,7 +22,7 @@ from protocols.loop_formation.protocol import (
     SetLeft,
     SetLeftAck,
 )
-from protocols.loop_formation.run import loop_formed, run_loop_formation
+from protocols.loop_formation.run import loop_arena_side, loop_formed, run_loop_formation
 from swarm_des.config import RadioConfig, SwarmConfig
 from swarm_des.testing import FakeContext
 from swarm_des.world import Neighbour, Wall
@@ -284,6 +284,22 @@ def test_a_growing_loop_of_100_keeps_its_sides() -> None:
     out = run_loop_formation(100, seed=11)
     assert out.completed and out.simple and out.turning == 1
     assert out.sides[1] > 0.4
+
+
+@pytest.mark.parametrize("robots", [3, 12, 30, 60, 100])
+def test_the_small_demos_keep_their_arena(robots: int) -> None:
+    # their traces (and the README's figures) were measured in 8 (N/30)^(1/1.3)
+    assert loop_arena_side(robots) == round(8.0 * (robots / 30.0) ** (1.0 / 1.3), 3)
+
+
+@pytest.mark.parametrize("robots", [110, 240, 300, 1000, 3000, 10000])
+def test_a_large_demo_arena_holds_a_round_loop_with_room(robots: int) -> None:
+    # 8 (N/30)^(1/1.3) grows as N^0.77: at 1,000 robots it was 118.7 against a round loop
+    # 165.5 across, and the loop formed there wound round twice
+    spacing = LoopFormationParams().spacing
+    diameter = robots * spacing / math.pi
+    assert loop_arena_side(robots) >= 1.2 * diameter - 1e-3
+    assert loop_arena_side(robots, spacing=2 * spacing) >= 2.4 * diameter - 1e-3
 
 
 def test_ordered_loop_with_loss() -> None:
