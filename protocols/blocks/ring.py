@@ -69,12 +69,14 @@ class RingRelay:
         Retransmission time-out of an unacknowledged hop.
     """
 
-    __slots__ = ("channel", "rto", "pending", "_seen", "_timer", "started")
+    __slots__ = ("channel", "rto", "pending", "sent_at", "_seen", "_timer", "started")
 
     def __init__(self, channel: str, rto: float) -> None:
         self.channel = channel
         self.rto = rto
         self.pending: RingToken | None = None
+        #: when the pending token was first sent (retransmissions do not move it)
+        self.sent_at = 0.0
         self._seen: dict[int, int] = {}
         self._timer = "ring:" + channel
         #: wave number of the last wave this robot started as initiator (0 = none)
@@ -96,6 +98,7 @@ class RingRelay:
     def forward(self, ctx: Context, right: int, token: RingToken) -> None:
         """Pass ``token`` to ``right`` and keep it until acknowledged."""
         self.pending = token
+        self.sent_at = ctx.now
         ctx.send(right, token)
         ctx.set_timer(self._timer, self.rto)
 
@@ -104,6 +107,11 @@ class RingRelay:
         if self.pending is not None:
             ctx.send(right, self.pending)
             ctx.set_timer(self._timer, self.rto)
+
+    def give_up(self, ctx: Context) -> None:
+        """Stop retransmitting the pending token (the caller knows no ack can come)."""
+        self.pending = None
+        ctx.cancel_timer(self._timer)
 
     def receive(self, ctx: Context, sender: int, msg: object) -> RingToken | None:
         """Handle a token or an ack of this channel; return a token to act on, else None.

@@ -154,6 +154,16 @@ class LoopFormationParams:
         Retransmission time-out of ``SetLeft`` and of wave hops.
     grace : float
         Seconds of spacing between detecting the complete loop and stopping (1.0).
+    done_patience : float
+        A robot that has stopped (done) gives up its hop of the done wave if no
+        acknowledgement came for this long. Robots stop one by one as the wave passes, so
+        a side that was just within the radio's range when the token hopped can be just
+        beyond it when the ack is sent back, and two robots that no longer move never come
+        back within range: the hop was retransmitted for ever, the robot's stage never
+        closed and the run never ended (a 1,000-robot loop, seed 0: 5 of 1,000 hops, sides
+        0.650-0.661 against a range of 0.65). The token did arrive (the ack answers it);
+        a right neighbour that never got it would still be moving and come back in range
+        within this time.
     count_every : float
         Seconds between the founder's counting waves.
     wall_gain : float
@@ -234,6 +244,7 @@ class LoopFormationParams:
     retry: float = 0.3
     rto: float = 0.1
     grace: float = 1.0
+    done_patience: float = 5.0
     count_every: float = 1.0
     wall_gain: float = 2.0
     wander: float = 0.0
@@ -258,7 +269,7 @@ class LoopFormationParams:
             ),
             non_negative=(
                 "dead_zone", "k_lin", "k_bend", "side_margin", "grace", "wall_gain", "home_leash",
-                "wander", "expand", "drift",
+                "done_patience", "wander", "expand", "drift",
             ),
             ranges=("disperse",),
         )  # fmt: skip
@@ -483,7 +494,17 @@ class LoopFormer:
             self.relay.start(ctx, self.right, "done", float(self.size))
             return True
         if name == self.relay.timer_name:
-            self.relay.retransmit(ctx, self.right)
+            pending = self.relay.pending
+            if (
+                pending is not None
+                and pending.kind == "done"
+                and self.state == "done"
+                and ctx.now - self.relay.sent_at >= self.params.done_patience
+            ):
+                self.relay.give_up(ctx)  # see LoopFormationParams.done_patience
+                ctx.record("loop_done_hop_abandoned", right=self.right)
+            else:
+                self.relay.retransmit(ctx, self.right)
             return True
         return False
 

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from protocols.blocks.ring import RingToken
 from protocols.loop_formation.messages import NO_WALLS
 from protocols.loop_formation.protocol import (
     InsertAck,
@@ -284,6 +286,40 @@ def test_a_growing_loop_of_100_keeps_its_sides() -> None:
     out = run_loop_formation(100, seed=11)
     assert out.completed and out.simple and out.turning == 1
     assert out.sides[1] > 0.4
+
+
+def test_a_stopped_robot_gives_up_a_done_hop_whose_ack_cannot_come() -> None:
+    # a 1,000-robot loop stopped with 5 sides just beyond the radio's range (0.650-0.661):
+    # their done hops' acks were lost and the hops were retransmitted for ever
+    ctx = FakeContext(id=4)
+    stage = on_loop(5, 3, 6, 7, ctx)
+    token = RingToken("loop", 0, 1, "done", 4, 30.0, True)
+    stage.message(ctx, 3, token)
+    assert stage.state == "done" and stage.hop_pending
+    patience = stage.params.done_patience
+    sent = 0
+    while ctx.now < patience - 1e-9:
+        ctx.now = round(ctx.now + stage.params.rto, 9)
+        ctx.clear()
+        stage.timer(ctx, "ring:loop", None)
+        sent += 1
+        if ctx.now < patience - 1e-9:
+            assert stage.hop_pending and ctx.sent == [(6, replace(token, hops=5))]
+    assert sent == round(patience / stage.params.rto)
+    assert not stage.hop_pending and not ctx.sent and "ring:loop" not in ctx.timers
+    assert ctx.records[-1] == ("loop_done_hop_abandoned", {"right": 6})
+
+
+def test_a_robot_still_on_the_loop_never_gives_up_a_wave_hop() -> None:
+    # a counting hop belongs to a loop still moving: its right neighbour comes back in range
+    ctx = FakeContext(id=4)
+    stage = on_loop(5, 3, 6, 7, ctx)
+    stage.message(ctx, 3, RingToken("loop", 0, 1, "count", 4, 0.0, True))
+    assert stage.state == "on-loop" and stage.hop_pending
+    for k in range(1, 201):
+        ctx.now = k * stage.params.rto
+        stage.timer(ctx, "ring:loop", None)
+    assert stage.hop_pending and ctx.now > 3 * stage.params.done_patience
 
 
 @pytest.mark.parametrize("robots", [3, 12, 30, 60, 100])
