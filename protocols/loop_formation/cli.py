@@ -27,9 +27,9 @@ class LoopFormationScenario(Scenario):
         robots = args.robots if args.robots is not None else 30
         if robots < 3:
             raise ConfigError(f"--robots: a loop needs >= 3 robots; got {robots}")
-        side = loop_arena_side(robots)
-        config = env.swarm_config(robots=robots, arena=(side, side), dormant=(0.0, 0.0))
         params = LoopFormationParams()
+        side = loop_arena_side(robots, params.spacing)
+        config = env.swarm_config(robots=robots, arena=(side, side), dormant=(0.0, 0.0))
         out = run_loop_formation(
             robots, seed=env.seed, config=config, params=params, until=args.until
         )

@@ -161,9 +161,9 @@ class LoopFormationParams:
         beyond it when the ack is sent back, and two robots that no longer move never come
         back within range: the hop was retransmitted for ever, the robot's stage never
         closed and the run never ended (a 1,000-robot loop, seed 0: 5 of 1,000 hops, sides
-        0.650-0.661 against a range of 0.65). The token did arrive (the ack answers it);
-        a right neighbour that never got it would still be moving and come back in range
-        within this time.
+        0.650-0.661 against a range of 0.65). The token did arrive (the ack answers it).
+        A right neighbour that never got it is still on the loop and moving: only while it
+        comes back within range in this time does it still get the token from us.
     count_every : float
         Seconds between the founder's counting waves.
     wall_gain : float

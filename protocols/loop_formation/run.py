@@ -103,12 +103,12 @@ def run_loop_formation(
     until : float
         Simulated-time cap.
     """
+    params = params or LoopFormationParams()
     if config is None:
-        side = loop_arena_side(robots)
+        side = loop_arena_side(robots, params.spacing)
         config = SwarmConfig(robots=robots, arena=(side, side), dormant=(0.0, 0.0))
     if roles is None:
         roles = np.random.default_rng([seed, 0x100F]).permutation(robots).tolist()
-    params = params or LoopFormationParams()
     role_of = list(roles)
 
     def factory(i: int) -> LoopFormationProtocol:
