@@ -861,8 +861,8 @@ class LoopFormer:
             # that was out of range and has just come back may not have beaconed yet). An
             # out-of-range neighbour is being sought.
             reach = ctx.config.comm_range
-            body = next((nb for nb in ctx.sense() if nb.id == j and nb.dist <= reach), None)
-            if body is None:
+            body = ctx.sense_robot(j)
+            if body is None or body.dist > reach:
                 self._in_range.pop(j, None)
                 continue
             if now - self._in_range.setdefault(j, now) < self.params.silence:

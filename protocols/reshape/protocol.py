@@ -317,7 +317,8 @@ class LoopReshaper:
         if ctx.now - self._hop[1] < self.params.silence:
             return False
         reach = ctx.config.comm_range
-        if not any(nb.id == self.right and nb.dist <= reach for nb in ctx.sense()):
+        nb = ctx.sense_robot(self.right)
+        if nb is None or nb.dist > reach:
             self._in_range = None
             return False  # out of range, not silent: it is being sought
         # in range: give it one more second (ten retransmissions) to answer, in case it has
@@ -339,7 +340,7 @@ class LoopReshaper:
         # Go to the crashed robot's body: the robot right of it is one spacing beyond, so
         # within radio range of it; our Bridge broadcasts reach it there.
         self.error = self.window = math.inf  # no wave may end the stage meanwhile
-        body = next((nb for nb in ctx.sense() if nb.id == self.bridging), None)
+        body = ctx.sense_robot(self.bridging)
         if body is None or body.dist < 0.1 * self.params.spacing:
             ctx.set_velocity(0.0, 0.0)
             return
