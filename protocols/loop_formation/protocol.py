@@ -12,10 +12,12 @@ order is the role order:
   last place it sensed a loop robot (at first where it started), by dead reckoning.
 * ``climbing``: it orbits its key robot K counter-clockwise. Loop robots beacon their role,
   right neighbour and its role; when K's right neighbour Nx is in sensing range and the
-  climber's role falls between r_K and r_Nx it asks K for the slot (``InsertReq``),
-  otherwise it takes Nx as its key and climbs on.
+  climber's role falls between r_K and r_Nx it asks K for the slot (``InsertReq``) once it
+  is beside the slot, outside the loop (``insert_beside``), otherwise it takes Nx as its key
+  and climbs on.
 * ``on-loop``: K arbitrates its right slot. It collects the requests that arrive before its
-  next tick, lets in the one whose role comes first after its own (the reference's rule),
+  next tick, lets in the one whose role comes first after its own (the reference's rule)
+  among those it still senses beside the slot,
   answers the others with the new right neighbour (``InsertNack``), and tells its old right
   neighbour its new left (``SetLeft``, retransmitted until acknowledged). Loop robots keep
   their spacing with the fixed-step SMA rule towards the regular polygon of the loop's
@@ -74,6 +76,7 @@ from protocols.loop_formation.messages import (
     SetLeftAck,
 )
 from protocols.rules.loop_geometry import (
+    beside_gap,
     between,
     circle_angle,
     cross,
@@ -230,6 +233,19 @@ class LoopFormationParams:
         Not once a crash is known (its repair drives to the crashed body). 0 turns it off.
     drift_hold : float
         Seconds a wall contact keeps the loop drifting away from that wall.
+    insert_beside : bool
+        A climber asks for its slot only from beside it, outside the loop (its foot on the
+        line from the key to the key's right neighbour falls between the two, and it is
+        right of that line by ``side_margin``: :func:`~protocols.rules.loop_geometry.beside_gap`),
+        and the key lets it in only if it still senses it there (a deviation from the
+        reference, which inserts a climber wherever it asked from). Climbers orbit their key
+        at the spacing, so a climber behind the key, beyond the right neighbour or inside the
+        loop asked from where its joining makes a hairpin or crosses other sides. A loop grown
+        in the middle of a gathered swarm has climbers on every side, inside it too: at
+        1,000 robots such loops folded in their first seconds and stayed wound round twice
+        (issue 14, 2 of 4 gathered starts), and at 300 robots 4 of 6 folded for a while.
+        With it they stay simple; a climber on the wrong side orbits on, round its key, into
+        the slot. False: the reference's rule (and the 2-robot loop's side test alone).
     """
 
     spacing: float = 0.52
@@ -258,6 +274,7 @@ class LoopFormationParams:
     expand: float = 1.0
     drift: float = 0.1
     drift_hold: float = 20.0
+    insert_beside: bool = True
 
     def __post_init__(self) -> None:
         check_fields(
@@ -272,6 +289,7 @@ class LoopFormationParams:
                 "done_patience", "wander", "expand", "drift",
             ),
             ranges=("disperse",),
+            flags=("insert_beside",),
         )  # fmt: skip
 
 
@@ -733,6 +751,10 @@ class LoopFormer:
             if cross(-key.dx, -key.dy, nxt.dx - key.dx, nxt.dy - key.dy) <= self.params.side_margin:
                 return
         if between(b.role, self.role, b.right_role, self.n):
+            if self.params.insert_beside and not beside_gap(
+                key.dx, key.dy, nxt.dx, nxt.dy, 0.0, 0.0, self.params.side_margin
+            ):
+                return  # our slot: orbit on until we are beside it, outside the loop
             # where both future neighbours are now, in case they are out of range at the join
             self._last_rel[self.key] = (0.5 * key.dx, 0.5 * key.dy)
             self._last_rel[b.right] = (0.5 * nxt.dx, 0.5 * nxt.dy)
@@ -1078,7 +1100,9 @@ class LoopFormer:
         valid = {
             c: r
             for c, (r, right) in requests.items()
-            if right == self.right and between(self.role, r, self.right_role, self.n)
+            if right == self.right
+            and between(self.role, r, self.right_role, self.n)
+            and self._beside(ctx, c)
         }
         winner = None
         if valid and self.set_left is None and self.state == "on-loop":
@@ -1096,6 +1120,21 @@ class LoopFormer:
         for c in requests:
             if c != winner:
                 ctx.send(c, InsertNack(self.right, self.right_role))
+
+    def _beside(self, ctx: Context, climber: int) -> bool:
+        """Whether a climber asking for our right slot is still beside it, as we sense it now
+        (it asked from there, but orbits on while the request travels and waits for our
+        arbitration). A right neighbour out of our sensing range leaves the climber's own
+        test standing: the climber sensed both of us, and the wide gap is what it fills."""
+        if not self.params.insert_beside:
+            return True
+        c = ctx.sense_robot(climber)
+        if c is None:
+            return False
+        nx = ctx.sense_robot(self.right)
+        if nx is None:
+            return True
+        return beside_gap(0.0, 0.0, nx.dx, nx.dy, c.dx, c.dy, self.params.side_margin)
 
     def _on_set_left(self, ctx: Context, sender: int, msg: SetLeft) -> None:
         if self.left == msg.left:

@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 __all__ = [
     "Feedback",
+    "beside_gap",
     "between",
     "circle_angle",
     "crowding_push",
@@ -193,6 +194,36 @@ def seek_remembered(
 def slot_offset(role: int, left_role: int, n: int) -> int:
     """(role - left_role) mod n: how far after the slot's left end a role falls."""
     return (role - left_role) % n
+
+
+def beside_gap(
+    kx: float, ky: float, nx: float, ny: float, px: float, py: float, margin: float
+) -> bool:
+    """Whether a climber at (px, py) sits beside the gap from key K (kx, ky) to its right
+    neighbour Nx (nx, ny), outside the loop: the climber's foot on the line K-Nx falls
+    strictly between the two, and the climber is right of K -> Nx (walking right goes
+    counter-clockwise, so the loop's inside is on the left) by more than ``margin`` (a
+    cross product, as the 2-robot side test has always used). All three positions are
+    relative to the same robot, whichever one senses them.
+
+    Only from there does an insertion leave the loop as it was plus one dent outwards. A
+    climber behind K, beyond Nx or inside the loop joins with a hairpin or across other
+    sides, and the loop may then wind round twice (issue 14: a 1,000-robot loop grown in
+    the middle of the gathered swarm).
+
+    Examples
+    --------
+    >>> beside_gap(0.0, 0.0, 1.0, 0.0, 0.5, -0.3, 0.01)  # below the gap: outside
+    True
+    >>> beside_gap(0.0, 0.0, 1.0, 0.0, 0.5, 0.3, 0.01)  # above: inside the loop
+    False
+    >>> beside_gap(0.0, 0.0, 1.0, 0.0, 1.2, -0.3, 0.01)  # beyond Nx
+    False
+    """
+    ex, ey = nx - kx, ny - ky
+    wx, wy = px - kx, py - ky
+    along = ex * wx + ey * wy
+    return 0.0 < along < ex * ex + ey * ey and cross(wx, wy, ex, ey) > margin
 
 
 def between(left_role: int, role: int, right_role: int, n: int) -> bool:

@@ -16,6 +16,7 @@ from protocols.loop_formation.protocol import (
     InsertReq,
     LoopBeacon,
     LoopFormationParams,
+    LoopFormationProtocol,
     LoopFormer,
     PairAck,
     PairCancel,
@@ -25,7 +26,9 @@ from protocols.loop_formation.protocol import (
     SetLeftAck,
 )
 from protocols.loop_formation.run import loop_arena_side, loop_formed, run_loop_formation
+from protocols.rules.loop_measure import loop_cycle, loop_is_simple, turning_number
 from swarm_des.config import RadioConfig, SwarmConfig
+from swarm_des.simulation import Simulation
 from swarm_des.testing import FakeContext
 from swarm_des.world import Neighbour, Wall
 
@@ -48,7 +51,8 @@ def nb(i: int, dx: float, dy: float) -> Neighbour:
 
 
 def test_key_lets_in_the_role_closest_after_its_own() -> None:
-    ctx = FakeContext(id=1)
+    # both climbers beside the slot from the key (origin) to its right 2, outside the loop
+    ctx = FakeContext(id=1, neighbours=(nb(2, 0.45, 0.0), nb(10, 0.2, -0.45), nb(11, 0.25, -0.45)))
     key = on_loop(5, 0, 2, 9, ctx)
     key.message(ctx, 10, InsertReq(8, 2))
     key.message(ctx, 11, InsertReq(6, 2))
@@ -108,8 +112,10 @@ def test_set_left_applies_once_and_waits_for_order() -> None:
 # ---- climbing --------------------------------------------------------------------------------
 
 
-def climber(role: int, ctx: FakeContext, key: int) -> LoopFormer:
-    stage = LoopFormer(role, N)
+def climber(
+    role: int, ctx: FakeContext, key: int, params: LoopFormationParams | None = None
+) -> LoopFormer:
+    stage = LoopFormer(role, N, params)
     stage.start(ctx)
     stage.state, stage.key = "climbing", key
     ctx.clear()
@@ -117,7 +123,7 @@ def climber(role: int, ctx: FakeContext, key: int) -> LoopFormer:
 
 
 def test_climber_requests_its_slot_or_climbs_on() -> None:
-    ctx = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0), nb(2, 0.6, 0.3)))
+    ctx = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0), nb(2, 0.3, -0.45)))
     c = climber(6, ctx, 1)
     c.message(ctx, 1, LoopBeacon(5, 0, 2, 9, 0))
     c.tick(ctx)
@@ -136,16 +142,64 @@ def test_climber_requests_its_slot_or_climbs_on() -> None:
 def test_climber_respects_the_side_of_a_two_robot_loop() -> None:
     # key due east of the climber; a CCW orbit around the key heads south, so only a partner
     # south of the key can be reached (the loop key -> climber -> partner is then CCW)
-    wrong = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0), nb(2, 0.52, 0.5)))
+    wrong = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0), nb(2, 0.3, 0.45)))
     c = climber(3, wrong, 1)
     c.message(wrong, 1, LoopBeacon(0, 2, 2, 9, 0))
     c.tick(wrong)
     assert wrong.sent == []
-    right = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0), nb(2, 0.52, -0.5)))
+    right = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0), nb(2, 0.3, -0.45)))
     c = climber(3, right, 1)
     c.message(right, 1, LoopBeacon(0, 2, 2, 9, 0))
     c.tick(right)
     assert right.sent == [(1, InsertReq(3, 2))]
+
+
+@pytest.mark.parametrize(
+    ("partner", "asks"),
+    [
+        ((0.3, -0.45), True),  # beside the slot, outside the loop
+        ((0.3, 0.45), False),  # the climber is inside the loop
+        ((0.8, -0.2), False),  # behind the key: the foot falls before it
+        ((0.6, 0.3), False),  # inside and behind
+    ],
+)
+def test_climber_asks_for_its_slot_only_from_beside_it(partner, asks) -> None:
+    # the key due east; its right neighbour at ``partner``, in a loop of 5 (not a pair)
+    ctx = FakeContext(id=7, neighbours=(nb(1, 0.52, 0.0), nb(2, *partner)))
+    c = climber(6, ctx, 1)
+    c.message(ctx, 1, LoopBeacon(5, 0, 2, 9, 0))
+    c.tick(ctx)
+    assert (ctx.sent == [(1, InsertReq(6, 2))]) is asks
+    assert ctx.velocity != (0.0, 0.0) and c.key == 1  # orbits on round the same key
+    off = FakeContext(id=7, neighbours=ctx.neighbours)
+    c = climber(6, off, 1, LoopFormationParams(insert_beside=False))
+    c.message(off, 1, LoopBeacon(5, 0, 2, 9, 0))
+    c.tick(off)
+    assert off.sent == [(1, InsertReq(6, 2))]  # the reference's rule: from anywhere
+
+
+def test_key_lets_in_only_a_climber_still_beside_its_slot() -> None:
+    # the key at the origin, its right 2 due east; 10 has orbited on past 2, 11 is inside the
+    # loop, 12 is out of our sensing range; 13 is beside the slot but we sense no right
+    # neighbour (the climber's own test stands)
+    ctx = FakeContext(id=1, neighbours=(nb(2, 0.45, 0.0), nb(10, 0.55, -0.1), nb(11, 0.2, 0.4)))
+    key = on_loop(5, 0, 2, 9, ctx)
+    for c, role in ((10, 6), (11, 7), (12, 8)):
+        key.message(ctx, c, InsertReq(role, 2))
+    key.timer(ctx, "loop:arbitrate", None)
+    assert key.right == 2
+    assert sorted(ctx.sent) == [(c, InsertNack(2, 9)) for c in (10, 11, 12)]
+    ctx.clear()
+    ctx.neighbours = (nb(13, 0.2, -0.45),)
+    key.message(ctx, 13, InsertReq(6, 2))
+    key.timer(ctx, "loop:arbitrate", None)
+    assert key.right == 13 and (13, InsertAck(2, 9)) in ctx.sent
+    off = FakeContext(id=1, neighbours=(nb(2, 0.45, 0.0), nb(11, 0.2, 0.4)))
+    key = on_loop(5, 0, 2, 9, off)
+    key.params = LoopFormationParams(insert_beside=False)
+    key.message(off, 11, InsertReq(7, 2))
+    key.timer(off, "loop:arbitrate", None)
+    assert key.right == 11  # the reference's rule
 
 
 def test_pairing_handshake() -> None:
@@ -256,20 +310,53 @@ def test_the_loop_drifts_off_a_wall_a_crowded_robot_was_pressed_against() -> Non
     assert me._steer_loop(ctx) and ctx.velocity == (0.0, 0.0)
 
 
+def _packed_disc(n: int, centre: tuple[float, float], seed: int) -> np.ndarray:
+    """n robots on a triangular grid of side 0.52 (a gathered network), closest to
+    ``centre`` first, each nudged by a little noise."""
+    spacing, half = 0.52, int(math.sqrt(n)) + 3
+    pts = sorted(
+        ((i + 0.5 * (j % 2)) * spacing, j * spacing * math.sqrt(3) / 2)
+        for i in range(-half, half + 1)
+        for j in range(-half, half + 1)
+    )
+    pts = sorted(pts, key=lambda p: p[0] ** 2 + p[1] ** 2)[:n]
+    return np.array(pts) + centre + np.random.default_rng([seed, 7]).normal(0.0, 0.02, (n, 2))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [3, 4, 6])
+def test_a_loop_grown_in_the_middle_of_a_gathered_swarm_never_folds(seed: int) -> None:
+    # 300 robots packed at the centre, as a mission's loop stage starts. Climbers come from
+    # every side, inside the young loop too; letting them in from wherever they asked (the
+    # reference's rule, insert_beside off) folded these loops within 40 s (turning 2, 0 or
+    # -1 at some second), and at 1,000 robots such a fold stayed for good (turning 2).
+    n, side = 300, 58.0
+    positions = _packed_disc(n, (side / 2, side / 2), seed)
+    roles = np.random.default_rng([seed, 0x100F]).permutation(n).tolist()
+    cfg = SwarmConfig(robots=n, arena=(side, side), dormant=(0.0, 0.0))
+    params = LoopFormationParams(home_leash=1.0)
+    sim = Simulation(
+        cfg, lambda i: LoopFormationProtocol(roles[i], n, params), seed=seed,
+        positions=positions, keep_trace=False,
+    )  # fmt: skip
+    founder, size = roles.index(0), 0
+    for t in range(1, 41):
+        sim.run(until=float(t))
+        cycle = loop_cycle([p.stage.right for p in sim.protocols], founder)
+        if len(cycle) > 2:
+            at = sim.world.positions(sim.now)
+            assert turning_number(at, cycle) == 1 and loop_is_simple(at, cycle), t
+        size = len(cycle)
+    assert size >= 15  # it did grow
+
+
 @pytest.mark.slow
 def test_a_loop_grown_in_a_corner_stays_simple() -> None:
     # 200 robots packed in a disc at (35.5, 4) in the 39.5-wide arena (where a mission's
     # network may gather): without the drift this loop folded (turning 2; seed 1 at (4,
     # 4): 3), pressed into the walls as it grew
-    n, side, spacing = 200, 39.5, 0.52
-    rng = np.random.default_rng([5, 7])
-    pts = sorted(
-        ((i + 0.5 * (j % 2)) * spacing, j * spacing * math.sqrt(3) / 2)
-        for i in range(-20, 21)
-        for j in range(-20, 21)
-    )
-    pts = sorted(pts, key=lambda p: p[0] ** 2 + p[1] ** 2)[:n]
-    positions = np.array(pts) + (35.5, 4.0) + rng.normal(0.0, 0.02, (n, 2))
+    n, side = 200, 39.5
+    positions = _packed_disc(n, (35.5, 4.0), 5)
     roles = np.random.default_rng([5, 0x100F]).permutation(n).tolist()
     cfg = SwarmConfig(robots=n, arena=(side, side), dormant=(0.0, 0.0))
     out = run_loop_formation(
