@@ -242,10 +242,12 @@ class LoopFormationParams:
         at the spacing, so a climber behind the key, beyond the right neighbour or inside the
         loop asked from where its joining makes a hairpin or crosses other sides. A loop grown
         in the middle of a gathered swarm has climbers on every side, inside it too: at
-        1,000 robots such loops folded in their first seconds and stayed wound round twice
-        (issue 14, 2 of 4 gathered starts), and at 300 robots 4 of 6 folded for a while.
-        With it they stay simple; a climber on the wrong side orbits on, round its key, into
-        the slot. False: the reference's rule (and the 2-robot loop's side test alone).
+        1,000 robots such a loop (seed 0) folded in its first seconds and stayed wound round
+        twice, and at 300 robots 4 of 6 folded for a while. With it those stay simple (and
+        1,000-robot seeds 2-4 too); a climber on the wrong side orbits on, round its key,
+        into the slot. It does not cure a loop pressed into a corner as it grows (issue 14:
+        a 1,000-robot start near a corner still twists at a wall). False: the reference's
+        rule (and the 2-robot loop's side test alone).
     """
 
     spacing: float = 0.52
