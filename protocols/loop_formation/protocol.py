@@ -233,6 +233,18 @@ class LoopFormationParams:
         Not once a crash is known (its repair drives to the crashed body). 0 turns it off.
     drift_hold : float
         Seconds a wall contact keeps the loop drifting away from that wall.
+    drift_follow : float
+        The drift keeps up with the loop's growth: it is at least this many times the rate
+        at which a round loop's radius grows, ``spacing / (2 pi)`` times the robots that
+        joined per second, which each robot measures by its own membership count over the
+        last ``drift_hold`` seconds. A loop that grows faster than it drifts off a wall stays
+        pressed against it and its wall stretch compresses: a 1,000-robot loop grown from a
+        packed disc near a corner grew its radius by about 0.2 per second against the drift's
+        0.1, lay flat along both walls (sides 0.2) and twisted there (turning 2, issue 14).
+        1.5 leaves a margin over the round loop's rate: it is the loop's centre, not its
+        edge, that the drift moves, and a crowded loop grows flattened along the walls. A
+        loop of 30 robots grows too slowly for it to matter (about 0.5 robots per second,
+        0.04 per second of radius). 0 turns it off (the drift is ``drift``).
     insert_beside : bool
         A climber asks for its slot only from beside it, outside the loop (its foot on the
         line from the key to the key's right neighbour falls between the two, and it is
@@ -245,9 +257,9 @@ class LoopFormationParams:
         1,000 robots such a loop (seed 0) folded in its first seconds and stayed wound round
         twice, and at 300 robots 4 of 6 folded for a while. With it those stay simple (and
         1,000-robot seeds 2-4 too); a climber on the wrong side orbits on, round its key,
-        into the slot. It does not cure a loop pressed into a corner as it grows (issue 14:
-        a 1,000-robot start near a corner still twists at a wall). False: the reference's
-        rule (and the 2-robot loop's side test alone).
+        into the slot. It does not cure a loop pressed into a corner as it grows (a
+        1,000-robot start near a corner still twisted at a wall: ``drift_follow`` does).
+        False: the reference's rule (and the 2-robot loop's side test alone).
     """
 
     spacing: float = 0.52
@@ -276,6 +288,7 @@ class LoopFormationParams:
     expand: float = 1.0
     drift: float = 0.1
     drift_hold: float = 20.0
+    drift_follow: float = 1.5
     insert_beside: bool = True
 
     def __post_init__(self) -> None:
@@ -288,7 +301,7 @@ class LoopFormationParams:
             ),
             non_negative=(
                 "dead_zone", "k_lin", "k_bend", "side_margin", "grace", "wall_gain", "home_leash",
-                "done_patience", "wander", "expand", "drift",
+                "done_patience", "wander", "expand", "drift", "drift_follow",
             ),
             ranges=("disperse",),
             flags=("insert_beside",),
@@ -366,6 +379,9 @@ class LoopFormer:
         self._seen_partner = 0.0  # last time both loop neighbours were sensed
         self._last_beacon = -math.inf
         self.walls = NO_WALLS  # when a loop robot last sensed each wall (see LoopBeacon)
+        # the loop's growth as this robot sees it (its membership count), for the drift
+        self._growth_mark: tuple[float, int] | None = None  # (when, how many members)
+        self._growth_rate = 0.0  # robots joined per second over the last drift_hold
         self._wave_limit = 2.0 + 0.1 * robots
         # crash repair: robots presumed crashed (bitmask, grow-only), since when an
         # unanswered partner has been asked, and the founder's growth clock
@@ -1075,12 +1091,28 @@ class LoopFormer:
             self.walls = tuple(stamps)  # type: ignore[assignment]
         p = self.params
         since = now - p.drift_hold
+        drift = max(p.drift, self._growth_drift(now))
         dx = dy = 0.0
         for k, stamp in enumerate(self.walls):
             if stamp >= since:
                 nx, ny = _WALL_NORMALS[k]
-                dx, dy = dx + p.drift * nx, dy + p.drift * ny
+                dx, dy = dx + drift * nx, dy + drift * ny
         return dx, dy
+
+    def _growth_drift(self, now: float) -> float:
+        """The drift that keeps up with the loop's growth (see ``drift_follow``): the rate at
+        which a round loop's radius grows, from our membership count over the last
+        ``drift_hold`` seconds, times ``drift_follow``."""
+        p = self.params
+        if p.drift_follow <= 0.0:
+            return 0.0
+        mark = self._growth_mark
+        if mark is None or now - mark[0] >= p.drift_hold:
+            count = self.members.bit_count()
+            if mark is not None:
+                self._growth_rate = (count - mark[1]) / (now - mark[0])
+            self._growth_mark = (now, count)
+        return p.drift_follow * self._growth_rate * p.spacing / (2.0 * math.pi)
 
     def _on_insert_req(self, ctx: Context, sender: int, msg: InsertReq) -> None:
         self.reached |= 1 << sender

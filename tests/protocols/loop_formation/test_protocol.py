@@ -323,6 +323,27 @@ def _packed_disc(n: int, centre: tuple[float, float], seed: int) -> np.ndarray:
     return np.array(pts) + centre + np.random.default_rng([seed, 7]).normal(0.0, 0.02, (n, 2))
 
 
+@pytest.mark.parametrize("follow", [1.5, 0.0])
+def test_the_drift_keeps_up_with_the_loop_s_growth(follow: float) -> None:
+    params = LoopFormationParams(drift_follow=follow)
+    ctx = FakeContext(id=5)
+    me = LoopFormer(5, 200, params)
+    me.start(ctx)
+    me._join(ctx, 4, 6, 6, (1 << 10) - 1)  # 10 members when we first drift
+    wall = (Wall(1.0, 0.0, 0.5),)  # pressed against the wall with inward normal +x
+    assert me._drift(0.0, wall) == (params.drift, 0.0)  # no growth measured yet
+    me.members = (1 << 40) - 1
+    assert me._drift(10.0, ()) == (params.drift, 0.0)  # the count is read once a window
+    # 30 robots joined in the 20 s window: 1.5 per second, a round loop's radius grows by
+    # 1.5 * 0.52 / (2 pi) = 0.124 per second, and the drift is 1.5 times that
+    dx, dy = me._drift(20.0, ())
+    assert dy == 0.0
+    assert dx == pytest.approx(max(params.drift, follow * 1.5 * 0.52 / (2 * math.pi)))
+    # a loop that grows slowly (5 robots in the next 20 s) drifts at the floor
+    me.members = (1 << 45) - 1
+    assert me._drift(40.0, wall) == (params.drift, 0.0)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [3, 4, 6])
 def test_a_loop_grown_in_the_middle_of_a_gathered_swarm_never_folds(seed: int) -> None:
