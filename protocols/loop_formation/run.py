@@ -14,7 +14,14 @@ from swarm_des.config import SwarmConfig
 from swarm_des.simulation import Simulation
 from swarm_des.trace import RunResult
 
-__all__ = ["LoopFormationOutcome", "loop_arena_side", "loop_formed", "run_loop_formation"]
+__all__ = [
+    "LoopFormationOutcome",
+    "LoopSample",
+    "loop_arena_side",
+    "loop_formed",
+    "packed_positions",
+    "run_loop_formation",
+]
 
 
 #: The demos' arena is at least this many times the diameter of a round loop of N robots.
@@ -36,6 +43,27 @@ def loop_arena_side(robots: int, spacing: float = LoopFormationParams.spacing) -
     return round(max(base, LOOP_ROOM * robots * spacing / math.pi), 3)
 
 
+def packed_positions(
+    robots: int,
+    centre: tuple[float, float],
+    spacing: float = LoopFormationParams.spacing,
+    *,
+    rng: np.random.Generator,
+    noise: float = 0.02,
+) -> np.ndarray:
+    """Robots packed on a triangular grid of side ``spacing``, the ``robots`` grid points
+    closest to ``centre``, each nudged by normal noise of deviation ``noise``: a gathered
+    network, where a mission's loop stage starts."""
+    half = int(math.sqrt(robots)) + 3
+    grid = sorted(
+        ((i + 0.5 * (j % 2)) * spacing, j * spacing * math.sqrt(3) / 2)
+        for i in range(-half, half + 1)
+        for j in range(-half, half + 1)
+    )
+    grid = sorted(grid, key=lambda p: p[0] ** 2 + p[1] ** 2)[:robots]
+    return np.array(grid) + centre + rng.normal(0.0, noise, (robots, 2))
+
+
 def loop_formed(stages: list[Any], roles: list[int]) -> bool:
     """Observer predicate: one loop of all robots, consistent both ways, in role order."""
     n = len(stages)
@@ -45,6 +73,25 @@ def loop_formed(stages: list[Any], roles: list[int]) -> bool:
     if any(stages[r].left != i for i, r in enumerate(right)):
         return False
     return roles_in_order(loop_cycle(right, 0), roles, n)
+
+
+@dataclass(frozen=True)
+class LoopSample:
+    """The founder's loop at one moment of a run (observer's view)."""
+
+    time: float
+    size: int  # robots on the founder's loop (0 before it closes)
+    turning: int  # how many times it winds round (0 below 3 robots)
+    simple: bool  # it does not cross itself
+
+
+def _sample(sim: Simulation, founder: int) -> LoopSample:
+    right = [s.right if s.right >= 0 else None for s in (p.stage for p in sim.protocols)]
+    cycle = loop_cycle(right, founder)
+    if len(cycle) < 3:
+        return LoopSample(sim.now, len(cycle), 0, False)
+    pos = sim.world.positions(sim.now)
+    return LoopSample(sim.now, len(cycle), turning_number(pos, cycle), loop_is_simple(pos, cycle))
 
 
 @dataclass
@@ -61,6 +108,7 @@ class LoopFormationOutcome:
     result: RunResult
     right: list[int]
     left: list[int]
+    samples: list[LoopSample]  # every ``sample_every`` seconds (empty if 0)
 
 
 class _FormedWatch:
@@ -84,6 +132,7 @@ def run_loop_formation(
     roles: list[int] | None = None,
     positions: Any = None,
     until: float = 900.0,
+    sample_every: float = 0.0,
 ) -> LoopFormationOutcome:
     """Form an ordered loop of ``robots`` robots with given (default: random) roles.
 
@@ -102,6 +151,10 @@ def run_loop_formation(
         Initial positions (default uniform in the arena).
     until : float
         Simulated-time cap.
+    sample_every : float
+        If > 0, the observer samples the founder's loop (size, turning, simple) every this
+        many simulated seconds while it grows (``LoopFormationOutcome.samples``); the run is
+        the same either way.
     """
     params = params or LoopFormationParams()
     if config is None:
@@ -116,7 +169,17 @@ def run_loop_formation(
 
     sim = Simulation(config, factory, seed=seed, positions=positions)
     watch = _FormedWatch(role_of)
-    result = sim.run(until=until, stop_when=watch)
+    samples: list[LoopSample] = []
+    if sample_every > 0.0:
+        founder, k = role_of.index(0), 1
+        while True:
+            result = sim.run(until=min(until, k * sample_every), stop_when=watch)
+            samples.append(_sample(sim, founder))
+            if result.stop_reason != "until" or sim.now >= until:
+                break
+            k += 1
+    else:
+        result = sim.run(until=until, stop_when=watch)
     stages = [p.stage for p in sim.protocols]
     right = [s.right for s in stages]
     left = [s.left for s in stages]
@@ -137,4 +200,5 @@ def run_loop_formation(
         result=result,
         right=right,
         left=left,
+        samples=samples,
     )

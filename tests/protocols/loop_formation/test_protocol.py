@@ -16,7 +16,6 @@ from protocols.loop_formation.protocol import (
     InsertReq,
     LoopBeacon,
     LoopFormationParams,
-    LoopFormationProtocol,
     LoopFormer,
     PairAck,
     PairCancel,
@@ -25,10 +24,13 @@ from protocols.loop_formation.protocol import (
     SetLeft,
     SetLeftAck,
 )
-from protocols.loop_formation.run import loop_arena_side, loop_formed, run_loop_formation
-from protocols.rules.loop_measure import loop_cycle, loop_is_simple, turning_number
+from protocols.loop_formation.run import (
+    loop_arena_side,
+    loop_formed,
+    packed_positions,
+    run_loop_formation,
+)
 from swarm_des.config import RadioConfig, SwarmConfig
-from swarm_des.simulation import Simulation
 from swarm_des.testing import FakeContext
 from swarm_des.world import Neighbour, Wall
 
@@ -310,19 +312,6 @@ def test_the_loop_drifts_off_a_wall_a_crowded_robot_was_pressed_against() -> Non
     assert me._steer_loop(ctx) and ctx.velocity == (0.0, 0.0)
 
 
-def _packed_disc(n: int, centre: tuple[float, float], seed: int) -> np.ndarray:
-    """n robots on a triangular grid of side 0.52 (a gathered network), closest to
-    ``centre`` first, each nudged by a little noise."""
-    spacing, half = 0.52, int(math.sqrt(n)) + 3
-    pts = sorted(
-        ((i + 0.5 * (j % 2)) * spacing, j * spacing * math.sqrt(3) / 2)
-        for i in range(-half, half + 1)
-        for j in range(-half, half + 1)
-    )
-    pts = sorted(pts, key=lambda p: p[0] ** 2 + p[1] ** 2)[:n]
-    return np.array(pts) + centre + np.random.default_rng([seed, 7]).normal(0.0, 0.02, (n, 2))
-
-
 @pytest.mark.parametrize("follow", [1.5, 0.0])
 def test_the_drift_keeps_up_with_the_loop_s_growth(follow: float) -> None:
     params = LoopFormationParams(drift_follow=follow)
@@ -344,6 +333,31 @@ def test_the_drift_keeps_up_with_the_loop_s_growth(follow: float) -> None:
     assert me._drift(40.0, wall) == (params.drift, 0.0)
 
 
+def test_packed_positions_are_a_triangular_grid_round_the_centre() -> None:
+    at = packed_positions(61, (10.0, 20.0), rng=np.random.default_rng(1), noise=0.0)
+    d = np.hypot(*(at[:, None, :] - at[None, :, :]).transpose(2, 0, 1))
+    np.fill_diagonal(d, np.inf)
+    assert at.shape == (61, 2) and d.min() == pytest.approx(0.52)
+    assert np.allclose(d.min(axis=1), 0.52)  # every robot has a neighbour at the spacing
+    # the closest grid points: a disc of the grid's area (0.52^2 sqrt(3)/2 per robot)
+    radius = math.sqrt(61 * 0.52**2 * math.sqrt(3) / 2 / math.pi)
+    assert np.hypot(*(at - (10.0, 20.0)).T).max() < radius + 0.52
+    noisy = packed_positions(61, (10.0, 20.0), rng=np.random.default_rng(1))
+    assert 0.0 < np.abs(noisy - at).max() < 0.1
+
+
+def test_sampling_a_run_leaves_its_trace_alone() -> None:
+    plain = run_loop_formation(30, seed=1)
+    sampled = run_loop_formation(30, seed=1, sample_every=5.0)
+    assert sampled.result.digest() == plain.result.digest() and not plain.samples
+    times = [s.time for s in sampled.samples]
+    assert times == sorted(times) and times[0] == pytest.approx(5.0)
+    assert sampled.samples[-1].size == 30 and sampled.samples[-1].turning == 1
+    sizes = [s.size for s in sampled.samples]
+    assert sizes[0] == 0 and sizes == sorted(sizes)  # no loop at 5 s; then it only grows
+    assert not sampled.samples[0].simple and sampled.samples[0].turning == 0
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [3, 4, 6])
 def test_a_loop_grown_in_the_middle_of_a_gathered_swarm_never_folds(seed: int) -> None:
@@ -352,23 +366,15 @@ def test_a_loop_grown_in_the_middle_of_a_gathered_swarm_never_folds(seed: int) -
     # reference's rule, insert_beside off) folded these loops within 40 s (turning 2, 0 or
     # -1 at some second), and at 1,000 robots such a fold stayed for good (turning 2).
     n, side = 300, 58.0
-    positions = _packed_disc(n, (side / 2, side / 2), seed)
-    roles = np.random.default_rng([seed, 0x100F]).permutation(n).tolist()
+    positions = packed_positions(n, (side / 2, side / 2), rng=np.random.default_rng([seed, 7]))
     cfg = SwarmConfig(robots=n, arena=(side, side), dormant=(0.0, 0.0))
-    params = LoopFormationParams(home_leash=1.0)
-    sim = Simulation(
-        cfg, lambda i: LoopFormationProtocol(roles[i], n, params), seed=seed,
-        positions=positions, keep_trace=False,
+    out = run_loop_formation(
+        n, seed=seed, config=cfg, positions=positions,
+        params=LoopFormationParams(home_leash=1.0), until=40.0, sample_every=1.0,
     )  # fmt: skip
-    founder, size = roles.index(0), 0
-    for t in range(1, 41):
-        sim.run(until=float(t))
-        cycle = loop_cycle([p.stage.right for p in sim.protocols], founder)
-        if len(cycle) > 2:
-            at = sim.world.positions(sim.now)
-            assert turning_number(at, cycle) == 1 and loop_is_simple(at, cycle), t
-        size = len(cycle)
-    assert size >= 15  # it did grow
+    grown = [s for s in out.samples if s.size > 2]
+    assert [(s.turning, s.simple) for s in grown] == [(1, True)] * len(grown)
+    assert len(out.samples) == 40 and out.samples[-1].size >= 15  # it did grow
 
 
 @pytest.mark.slow
@@ -377,7 +383,7 @@ def test_a_loop_grown_in_a_corner_stays_simple() -> None:
     # network may gather): without the drift this loop folded (turning 2; seed 1 at (4,
     # 4): 3), pressed into the walls as it grew
     n, side = 200, 39.5
-    positions = _packed_disc(n, (35.5, 4.0), 5)
+    positions = packed_positions(n, (35.5, 4.0), rng=np.random.default_rng([5, 7]))
     roles = np.random.default_rng([5, 0x100F]).permutation(n).tolist()
     cfg = SwarmConfig(robots=n, arena=(side, side), dormant=(0.0, 0.0))
     out = run_loop_formation(
