@@ -153,7 +153,7 @@ def run_loop_formation(
         Simulated-time cap.
     sample_every : float
         If > 0, the observer samples the founder's loop (size, turning, simple) every this
-        many simulated seconds while it grows (``LoopFormationOutcome.samples``); the run is
+        many simulated seconds while it grows (``LoopFormationOutcome.samples``); the trace is
         the same either way.
     """
     params = params or LoopFormationParams()
