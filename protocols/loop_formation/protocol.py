@@ -245,8 +245,8 @@ class LoopFormationParams:
         edge, that the drift moves, and a crowded loop grows flattened along the walls. A
         loop of 30 robots seldom grows fast enough for it to act (about 0.5 robots per
         second, 0.04 per second of radius, against the 0.8 per second it takes): the demo
-        digests are unchanged, and 3 of 10 random 30-robot runs formed up to 1.1 s later or
-        sooner. 0 turns it off (the drift is ``drift``).
+        digests are unchanged, and 3 of 10 random 30-robot runs formed 0.1-1.1 s later.
+        0 turns it off (the drift is ``drift``).
     insert_beside : bool
         A climber asks for its slot only from beside it, outside the loop (its foot on the
         line from the key to the key's right neighbour falls between the two, and it is
