@@ -15,7 +15,15 @@ the claim batches are unicasts, scaled to that count), over the lock-step CPU me
 Networks are shipped names (``500-1``) or generated ones, ``gen:SIZE:SEED``
 (:func:`swarm_des.networks.generate_network`, as ``swarm-des network generate`` makes them).
 
+``--method`` picks the asynchronous protocol: ``claims`` (:mod:`protocols.roles.protocol`,
+every robot holds every claim) or ``tree`` (:mod:`protocols.roles.tree`, tickets travel
+to role homes on a labelled tree). ``pref med`` is the mean preference value of the role
+each robot ends with (median over seeds), for the async run and for the lock-step run on
+the same matrix: the assignments differ, and this says how much each gave the robots
+(uniform preferences: 1 would be everyone's favourite, 0.5 a random role).
+
 Usage: python bench/roles.py [--seeds 5] [--networks 500-1,gen:500:1,gen:1000:1] [--loss 0.0]
+                             [--method claims]
 """
 
 from __future__ import annotations
@@ -32,7 +40,8 @@ from floor import kernel_cpu
 from protocols.base import Protocol
 from protocols.oracles.lockstep import legacy_rng, run_roles
 from protocols.roles.protocol import RolesParams
-from protocols.roles.run import run_roles_sim
+from protocols.roles.run import run_roles_sim, run_tree_roles
+from protocols.roles.tree import TreeRolesParams
 from swarm_des.config import RadioConfig
 from swarm_des.networks import (
     TrigridNetwork,
@@ -55,14 +64,18 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--networks", default="500-1,gen:500:1,gen:1000:1")
     ap.add_argument("--loss", type=float, default=0.0)
+    ap.add_argument("--method", choices=("claims", "tree"), default="claims")
     args = ap.parse_args()
     head = (
         f"{'net':>11} | {'async per med':>13} {'max':>6} {'msgs med':>9} {'copies med':>10} "
-        f"{'wall med':>8} {'cpu med':>7} {'ok':>5} | {'lock rnd med':>12} {'max':>4} "
-        f"{'transm med':>10} {'wall med':>8} {'cpu med':>7} | {'wall ratio':>10} {'cpu ratio':>9} "
-        f"{'floor x':>7}"
+        f"{'wall med':>8} {'cpu med':>7} {'ok':>5} {'pref med':>8} | {'lock rnd med':>12} "
+        f"{'max':>4} {'transm med':>10} {'wall med':>8} {'cpu med':>7} {'pref med':>8} | "
+        f"{'wall ratio':>10} {'cpu ratio':>9} {'floor x':>7}"
     )
-    print(f"loss = {args.loss}; load average at start: {os.getloadavg()[0]:.2f}")
+    print(
+        f"method = {args.method}; loss = {args.loss}; "
+        f"load average at start: {os.getloadavg()[0]:.2f}"
+    )
     print("ratio = async median / lock-step median (the goal is <= 1)")
     print(head)
     print("-" * len(head))
@@ -73,7 +86,7 @@ def main() -> None:
         graph = net.to_graph()
         cfg = placement.swarm_config(awake=True, radio=RadioConfig(loss=args.loss))
         per, msgs, copies, walls, ok, rounds, trans, lwalls = [], [], [], [], 0, [], [], []
-        cpus, lcpus = [], []
+        cpus, lcpus, prefs, lprefs = [], [], [], []
         for seed in range(args.seeds):
             pref = legacy_rng(seed).random((net.size, net.size))
             t, cpu = time.perf_counter(), time.process_time()
@@ -82,10 +95,23 @@ def main() -> None:
             lcpus.append(time.process_time() - cpu)
             rounds.append(ref.rounds)
             trans.append(ref.transmissions)
+            lprefs.append(_mean_pref(pref, ref.roles))
             cpu = time.process_time()
-            s, *_ = run_roles_sim(placement, RolesParams(), seed=seed, config=cfg, preferences=pref)
+            if args.method == "tree":
+                s, sim, _ = run_tree_roles(
+                    placement, TreeRolesParams(), seed=seed, config=cfg, preferences=pref
+                )
+                roles = [r.own_role for r in sim.protocols]
+                agreed = s["homes_agree"]
+            else:
+                s, sim, _ = run_roles_sim(
+                    placement, RolesParams(), seed=seed, config=cfg, preferences=pref
+                )
+                roles = [r.role_of(r.me) for r in sim.protocols]
+                agreed = s["views_consistent"]
             cpus.append(time.process_time() - cpu)
-            ok += s["bijection"] and s["views_consistent"] and s["finished"]
+            prefs.append(_mean_pref(pref, roles))
+            ok += s["bijection"] and agreed and s["finished"]
             per.append(s["periods"] if s["periods"] is not None else float("inf"))
             msgs.append(s["messages_sent"])
             copies.append(s["message_copies"])
@@ -94,12 +120,18 @@ def main() -> None:
         print(
             f"{name:>11} | {med(per):>13.1f} {max(per):>6.1f} {med(msgs):>9.0f} "
             f"{med(copies):>10.0f} {med(walls):>8.2f} {med(cpus):>7.2f} "
-            f"{ok:>2}/{args.seeds:<2} | "
+            f"{ok:>2}/{args.seeds:<2} {med(prefs):>8.3f} | "
             f"{med(rounds):>12.1f} {max(rounds):>4} {med(trans):>10.0f} {med(lwalls):>8.2f} "
-            f"{med(lcpus):>7.2f} | {med(walls) / med(lwalls):>10.2f} "
+            f"{med(lcpus):>7.2f} {med(lprefs):>8.3f} | {med(walls) / med(lwalls):>10.2f} "
             f"{med(cpus) / med(lcpus):>9.2f} {floor / med(lcpus):>7.2f}",
             flush=True,
         )
+
+
+def _mean_pref(pref: Any, roles: Any) -> float:
+    """The mean of ``pref[i, roles[i]]`` over the robots (roles -1 count as 0)."""
+    total = sum(float(pref[i, r]) for i, r in enumerate(roles) if r >= 0)
+    return total / len(roles)
 
 
 @dataclass(frozen=True, slots=True)

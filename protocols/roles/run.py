@@ -10,12 +10,19 @@ from typing import Any
 import numpy as np
 
 from protocols.roles.protocol import ClaimLedger, RolesParams, RolesRobot
+from protocols.roles.tree import TreeRolesParams, TreeRolesRobot
 from swarm_des.config import SwarmConfig
 from swarm_des.networks import Placement
 from swarm_des.resources import check_memory
 from swarm_des.simulation import Simulation
 
-__all__ = ["BYTES_PER_VIEW_ENTRY", "check_assignment", "released_robots", "run_roles_sim"]
+__all__ = [
+    "BYTES_PER_VIEW_ENTRY",
+    "check_assignment",
+    "released_robots",
+    "run_roles_sim",
+    "run_tree_roles",
+]
 
 #: Every robot holds a view of every robot's claim, so a run holds N * N view entries. The
 #: robots' own tables hold about 7 B per entry (a 2 B sequence number, the claim itself
@@ -147,3 +154,96 @@ def run_roles_sim(
         "wall_s": round(wall, 6),
     }
     return summary, sim, result
+
+
+def run_tree_roles(
+    placement: Placement,
+    params: TreeRolesParams,
+    *,
+    seed: int = 0,
+    config: SwarmConfig | None = None,
+    preferences: np.ndarray | None = None,
+    until: float = 600.0,
+    progress: Callable[[float, float], None] | None = None,
+) -> tuple[dict[str, Any], Simulation, Any]:
+    """Run the tree role assignment (:mod:`protocols.roles.tree`) on a placed network.
+
+    The run stops when every robot is final (or at ``until``). The observer checks that
+    the robots' own roles are a permutation of ``0..N-1``; there are no views to compare
+    (``views_consistent`` is None), and that every home holds the ticket of the robot that
+    holds its role (``homes_agree``).
+
+    Returns
+    -------
+    summary : dict
+        ``robots, seed, bijection, homes_agree, finished, final_time, periods,
+        messages_sent, message_copies, yields`` (tickets refused or sent on by a home),
+        ``first_choice`` (robots holding their favourite role), ``leftovers`` (roles got by
+        an any-role ticket), ``tree_depth, sim_time, wall_s`` and more.
+    sim, result
+    """
+    cfg = config if config is not None else placement.swarm_config(awake=True)
+
+    def factory(i: int) -> TreeRolesRobot:
+        return TreeRolesRobot(params, None if preferences is None else preferences[i])
+
+    sim = Simulation(cfg, factory, seed=seed, positions=placement.positions)
+
+    def all_final(s: Simulation) -> bool:
+        return all(r.final for r in s.protocols)
+
+    start = time.perf_counter()
+    result = sim.run(until=until, stop_when=all_final, progress=progress)
+    wall = time.perf_counter() - start
+    robots: list[TreeRolesRobot] = sim.protocols
+    n = len(robots)
+    own = np.array([r.own_role for r in robots])
+    counts = np.bincount(own[own >= 0], minlength=n)
+    bijection = bool((own >= 0).all() and (counts == 1).all())
+    by_label = {r.label: r for r in robots if r.label >= 0}
+    homes_agree = bijection and all(
+        (home := by_label.get(role)) is not None and home.holder is not None and home.holder[1] == i
+        for i, role in enumerate(own.tolist())
+    )
+    finished = all(r.final for r in robots)
+    final_time = max(r.final_time for r in robots) if finished else math.nan
+    m = result.metrics
+    summary = {
+        "robots": n,
+        "seed": seed,
+        "mode": "tree",
+        "bijection": bijection,
+        "views_consistent": None,
+        "homes_agree": homes_agree,
+        "finished": finished,
+        "final_time": None if math.isnan(final_time) else float(final_time),
+        "periods": None if math.isnan(final_time) else float(final_time / cfg.control_period),
+        "messages_sent": m["messages_sent"],
+        "message_copies": m["messages_copies"],
+        "messages_by_kind": m["messages"],
+        "yields": sum(r.refusals for r in robots),
+        # how the roles were got: the favourite, and by an any-role ticket (a leftover)
+        "first_choice": sum(r.rank == 0 for r in robots),
+        "leftovers": sum(r.rank == -1 for r in robots),
+        "tree_depth": _depth(robots),
+        "sim_time": result.sim_time,
+        "stop_reason": result.stop_reason,
+        "wall_s": round(wall, 6),
+    }
+    return summary, sim, result
+
+
+def _depth(robots: list[TreeRolesRobot]) -> int:
+    """The tree's depth (observer side: parents followed up to the root)."""
+    depth = [-1] * len(robots)
+    for i in range(len(robots)):
+        path = []
+        j = i
+        while j >= 0 and depth[j] < 0 and robots[j].in_tree:
+            path.append(j)
+            j = robots[j].parent
+        d = depth[j] if j >= 0 else -1
+        for k in reversed(path):
+            d += 1
+            depth[k] = d
+    return max(depth)

@@ -1,0 +1,179 @@
+"""Full-simulation tests of the tree role assignment (tickets travelling to role homes)."""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from protocols.roles.run import run_tree_roles
+from protocols.roles.tree import TreeRolesParams, TreeRolesRobot, _best
+from swarm_des.config import RadioConfig
+from swarm_des.networks import Placement, generate_network, load_network, place_network
+from swarm_des.testing import radio_configs
+from tests.protocols.kit_props import NETWORKS
+
+CAP = 200.0
+
+
+def _ok(summary: dict) -> None:
+    assert summary["bijection"], summary
+    assert summary["homes_agree"], summary
+    assert summary["finished"] and summary["final_time"] < CAP, summary
+
+
+def _deferred_acceptance(pref: np.ndarray) -> list[int]:
+    """Robot-proposing Gale-Shapley, one proposal at a time (the test's oracle): robots
+    rank roles by value (lower role first on ties), a role ranks robots by (their value
+    for it, id). The robot-optimal stable matching, whatever the proposal order."""
+    n = len(pref)
+    order = [sorted(range(n), key=lambda r, i=i: (-pref[i, r], r)) for i in range(n)]
+    nxt = [0] * n
+    holder: dict[int, int] = {}
+    free = list(range(n))
+    while free:
+        i = free.pop()
+        r = order[i][nxt[i]]
+        nxt[i] += 1
+        h = holder.get(r)
+        if h is None:
+            holder[r] = i
+        elif (pref[i, r], i) > (pref[h, r], h):
+            holder[r] = i
+            free.append(h)
+        else:
+            free.append(i)
+    roles = [-1] * n
+    for r, i in holder.items():
+        roles[i] = r
+    return roles
+
+
+@pytest.fixture(scope="module")
+def pl30():
+    return place_network(load_network("30-1"))
+
+
+def test_one_to_one_on_30_1_with_a_spanning_tree_and_labels_0_to_n(pl30):
+    summary, sim, result = run_tree_roles(pl30, TreeRolesParams(), seed=1)
+    _ok(summary)
+    robots: list[TreeRolesRobot] = sim.protocols
+    assert sorted(r.own_role for r in robots) == list(range(30))
+    assert sorted(r.label for r in robots) == list(range(30))
+    # the parents form a spanning tree of the network's edges, rooted at robot 0
+    tree = nx.Graph((i, r.parent) for i, r in enumerate(robots) if r.parent >= 0)
+    assert nx.is_tree(tree) and tree.number_of_nodes() == 30
+    assert all(pl30.graph.has_edge(*e) for e in tree.edges)
+    assert robots[0].parent == -1 and robots[0].label == 0
+    # a subtree's labels are an interval starting at its root's label
+    for i, r in enumerate(robots):
+        below = nx.descendants(nx.bfs_tree(tree, 0), i) | {i}
+        assert sorted(robots[j].label for j in below) == list(range(r.label, r.label + r.size))
+    finals = [e for e in result.trace if e.kind == "final"]
+    assert len(finals) == 30
+    assert summary["tree_depth"] >= nx.eccentricity(pl30.graph, 0)
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+@pytest.mark.parametrize("size", [12, 40])
+def test_with_patience_past_n_the_result_is_the_deferred_acceptance_matching(size, seed):
+    # No robot ever runs out of ranked roles, so the homes run Gale-Shapley, and its
+    # robot-optimal stable matching does not depend on the order proposals arrive in:
+    # the asynchronous run must end in exactly the oracle's matching.
+    pl = place_network(generate_network(size, seed + 7))
+    pref = np.random.default_rng(seed).random((size, size))
+    params = TreeRolesParams(patience=size - 1)
+    cfg = pl.swarm_config(awake=True, radio=RadioConfig(latency="exp:0.02", loss=0.1))
+    summary, sim, _ = run_tree_roles(pl, params, seed=seed, config=cfg, preferences=pref)
+    _ok(summary)
+    assert [r.own_role for r in sim.protocols] == _deferred_acceptance(pref)
+    assert summary["leftovers"] == 0
+
+
+@pytest.mark.parametrize("patience", [0, 2, 8])
+def test_no_robot_is_refused_a_ranked_role_held_by_a_weaker_claim(patience):
+    # the stability of ranked claims: every role a robot ranked above the one it ended
+    # with is held by a robot whose (value, id) for it is larger (holders only improve)
+    pl = place_network(generate_network(60, 4))
+    pref = np.random.default_rng(patience).random((60, 60))
+    summary, sim, _ = run_tree_roles(
+        pl, TreeRolesParams(patience=patience), seed=2, preferences=pref
+    )
+    _ok(summary)
+    robots: list[TreeRolesRobot] = sim.protocols
+    owner = {r.own_role: i for i, r in enumerate(robots)}
+    for i, r in enumerate(robots):
+        ranked = _best(pref[i], patience + 1)
+        above = ranked if r.rank < 0 else ranked[: r.rank]
+        for role, value in above:
+            h = owner[role]
+            assert (pref[h, role], h) > (value, i), (i, role, h)
+    assert summary["leftovers"] == sum(r.rank == -1 for r in robots) > 0
+
+
+def test_it_survives_loss_and_duplication_on_100_1():
+    pl = place_network(load_network("100-1"))
+    radio = RadioConfig(loss=0.2, duplication=0.1)
+    summary, *_ = run_tree_roles(
+        pl, TreeRolesParams(), seed=2, config=pl.swarm_config(awake=True, radio=radio)
+    )
+    _ok(summary)
+    assert summary["messages_by_kind"]["lost"] > 0
+
+
+def test_equal_preferences_are_settled_by_id(pl30):
+    # everyone ranks roles 0.. alike: role r goes to the largest id among its claimants
+    summary, sim, _ = run_tree_roles(
+        pl30, TreeRolesParams(patience=3), seed=0, preferences=np.ones((30, 30))
+    )
+    _ok(summary)
+    robots = sim.protocols
+    assert [robots[29].own_role, robots[28].own_role, robots[27].own_role] == [0, 1, 2]
+
+
+def test_same_seed_same_trace(pl30):
+    a = run_tree_roles(pl30, TreeRolesParams(), seed=4)[2]
+    b = run_tree_roles(pl30, TreeRolesParams(), seed=4)[2]
+    assert a.digest() == b.digest()
+
+
+def test_a_network_the_tree_cannot_span_is_reported_and_never_labelled():
+    # two robots out of each other's range: the root's tree holds 1 of the 2
+    pos = np.array([[1.0, 1.0], [9.0, 9.0]])
+    pl = Placement(pos, 1.0, (10.0, 10.0), nx.empty_graph(2))
+    summary, sim, result = run_tree_roles(pl, TreeRolesParams(), seed=0, until=5.0)
+    assert not summary["finished"] and not summary["bijection"]
+    assert [dict(e.data) for e in result.trace if e.kind == "tree_incomplete"] == [
+        {"size": 1, "robots": 2}
+    ]
+    assert all(r.label == -1 for r in sim.protocols)
+
+
+@pytest.mark.parametrize("bad", [{"patience": -1}, {"rto": 0.0}, {"batch": -0.01}, {"root": 1.5}])
+def test_bad_parameters_are_refused_by_name(bad):
+    name = next(iter(bad))
+    with pytest.raises(ValueError, match=name):
+        TreeRolesParams(**bad)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    pl=NETWORKS,
+    seed=st.integers(0, 2**16),
+    radio=radio_configs(duplications=(0.0, 0.1, 0.2)),
+    patience=st.integers(0, 10),
+    batch=st.sampled_from([0.0, 0.01, 0.05]),
+    root=st.integers(0, 2**16),
+)
+def test_property_tree_roles_end_one_to_one_and_final(pl, seed, radio, patience, batch, root):
+    # any connected network, radio, patience, batch and root: a permutation, every home
+    # holding its role's robot, every robot final by CAP and exactly once
+    n = pl.graph.number_of_nodes()
+    params = TreeRolesParams(root=root % n, patience=patience, batch=batch)
+    cfg = pl.swarm_config(awake=True, radio=radio)
+    summary, _, result = run_tree_roles(pl, params, seed=seed, config=cfg, until=CAP)
+    _ok(summary)
+    finals = [e.robot for e in result.trace if e.kind == "final"]
+    assert sorted(finals) == list(range(n))
