@@ -9,11 +9,14 @@ the machine fails at once with a clear line rather than swapping it.
 
 Prints, per run: wall and CPU seconds, simulated time, messages, peak memory and whether it
 succeeded (consensus: every live robot committed the same option; roles: one-to-one,
-consistent views, every robot final); then the least-squares exponent ``b`` of
+consistent views, every robot final; roles-tree, the tree role assignment of
+:mod:`protocols.roles.tree`: one-to-one, every home holding its role's robot, every robot
+final); then the least-squares exponent ``b`` of
 ``wall ~ N**b`` per protocol over the successful sizes (the goal is b <= 1.5), and the same
 for CPU seconds (on a loaded machine the wall exponent mostly measures the load).
 
-Usage: python bench/scale.py [--sizes 1000,2000,5000,10000] [--protocols consensus,roles]
+Usage: python bench/scale.py [--sizes 1000,2000,5000,10000]
+       [--protocols consensus,roles,roles-tree]
        [--d 30] [--seed 1] [--until 3000] [--mem-limit 4] [--timeout 3600]
 """
 
@@ -61,13 +64,24 @@ def child(protocol: str, size: int, seed: int, d: int, until: float) -> dict:
         )
         ok = bool(s["agreement"]) and s["commit_time"] is not None
         messages = s["messages_sent"]
-    else:
+    elif protocol == "roles-tree":
+        from protocols.roles.run import run_tree_roles
+        from protocols.roles.tree import TreeRolesParams
+
+        s, *_ = run_tree_roles(
+            placement, TreeRolesParams(), seed=seed, until=until, progress=progress
+        )
+        ok = bool(s["bijection"] and s["homes_agree"] and s["finished"])
+        messages = s["messages_sent"]
+    elif protocol == "roles":
         from protocols.roles.protocol import RolesParams
         from protocols.roles.run import run_roles_sim
 
         s, *_ = run_roles_sim(placement, RolesParams(), seed=seed, until=until, progress=progress)
         ok = bool(s["bijection"] and s["views_consistent"] and s["finished"])
         messages = s["messages_sent"]
+    else:
+        raise ValueError(f"--protocols: no protocol {protocol!r} (consensus, roles, roles-tree)")
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # Linux: kilobytes
     return {
         "wall": s["wall_s"],
@@ -148,10 +162,15 @@ def main() -> None:
         return
     sizes = [int(x) for x in args.sizes.split(",")]
     protocols = args.protocols.split(",")
+    unknown = set(protocols) - {"consensus", "roles", "roles-tree"}
+    if unknown:
+        ap.error(
+            f"--protocols: unknown {', '.join(sorted(unknown))} (consensus, roles, roles-tree)"
+        )
     load = os.getloadavg()[0]
     print(f"load average at start: {load:.2f}; consensus d = {args.d}; seed {args.seed}")
     head = (
-        f"{'N':>6} {'protocol':>9} | {'wall s':>8} {'cpu s':>8} {'sim s':>7} {'msgs':>9} "
+        f"{'N':>6} {'protocol':>10} | {'wall s':>8} {'cpu s':>8} {'sim s':>7} {'msgs':>9} "
         f"{'peak MB':>8} {'ok':>3} | note"
     )
     walls: dict[str, tuple[list[int], list[float], list[float]]] = {
@@ -167,13 +186,13 @@ def main() -> None:
             r = _run_child(args, p, n)
             if "error" in r:
                 print(
-                    f"{n:>6} {p:>9} | {'-':>8} {'-':>8} {'-':>7} {'-':>9} {'-':>8} {'no':>3} | "
+                    f"{n:>6} {p:>10} | {'-':>8} {'-':>8} {'-':>7} {'-':>9} {'-':>8} {'no':>3} | "
                     f"{r['error']}",
                     flush=True,
                 )
                 continue
             print(
-                f"{n:>6} {p:>9} | {r['wall']:>8.1f} {r['cpu']:>8.1f} {r['sim_time']:>7.1f} "
+                f"{n:>6} {p:>10} | {r['wall']:>8.1f} {r['cpu']:>8.1f} {r['sim_time']:>7.1f} "
                 f"{r['messages']:>9} {r['peak_mb']:>8.0f} {'yes' if r['ok'] else 'no':>3} | "
                 f"{r['stop']}",
                 flush=True,

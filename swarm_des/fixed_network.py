@@ -58,7 +58,7 @@ def protocol_table(name: str, args: argparse.Namespace) -> dict[str, Any]:
     """The ``[protocol]`` table of ``config.toml``: the scenario name and its flags."""
     keys = (
         "network", "decisions", "mode", "forced", "stubborn", "leader", "relay", "reference",
-        "gossip", "until",
+        "gossip", "method", "patience", "until",
     )  # fmt: skip
     table: dict[str, Any] = {"name": name}
     for k in keys:

@@ -12,6 +12,7 @@ import numpy as np
 from protocols.roles.protocol import ClaimLedger, RolesParams, RolesRobot
 from protocols.roles.tree import TreeRolesParams, TreeRolesRobot
 from swarm_des.config import SwarmConfig
+from swarm_des.errors import ConfigError
 from swarm_des.networks import Placement
 from swarm_des.resources import check_memory
 from swarm_des.simulation import Simulation
@@ -183,6 +184,12 @@ def run_tree_roles(
     sim, result
     """
     cfg = config if config is not None else placement.swarm_config(awake=True)
+    if cfg.faults.crashes:
+        raise ConfigError(
+            f"roles (tree): {len(cfg.faults.crashes)} robot crash(es) in the faults; the tree "
+            "method does not survive crashes (a crashed robot cuts its subtree off): use the "
+            "claims method"
+        )
 
     def factory(i: int) -> TreeRolesRobot:
         return TreeRolesRobot(params, None if preferences is None else preferences[i])

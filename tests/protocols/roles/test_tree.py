@@ -177,3 +177,30 @@ def test_property_tree_roles_end_one_to_one_and_final(pl, seed, radio, patience,
     _ok(summary)
     finals = [e.robot for e in result.trace if e.kind == "final"]
     assert sorted(finals) == list(range(n))
+
+
+def test_the_command_runs_the_tree_method_and_its_folder_replays(tmp_path, capsys):
+    import json
+    import tomllib
+
+    from swarm_des.cli import main
+    from swarm_des.commands import replay
+
+    out = tmp_path / "t"
+    argv = ["run", "roles", "--method", "tree", "--patience", "2", "--network", "100-1"]
+    assert main([*argv, "--seed", "2", "--out", str(out), "--json"]) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert first["mode"] == "tree" and first["bijection"] and first["homes_agree"]
+    table = tomllib.loads((out / "config.toml").read_text())["protocol"]
+    assert table["method"] == "tree" and table["patience"] == 2
+    assert replay(out)["matches"]
+    assert main(["run", "roles", "--config", str(out / "config.toml"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["digest"] == first["digest"]
+
+
+def test_the_command_refuses_crashes_with_the_tree_method(capsys):
+    from swarm_des.cli import main
+
+    assert main(["run", "roles", "--method", "tree", "--crash", "3@0.5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "does not survive crashes" in err[0] and "claims" in err[0]
