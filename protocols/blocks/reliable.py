@@ -8,6 +8,13 @@ older than a retransmission time-out on its control ticks.
 
 This is what turns "a message may be lost" into "a message to a live neighbour in range
 arrives eventually", which wave algorithms such as echo need.
+
+With ``delayed_acks`` the receiver owes its acknowledgements instead of sending each at
+once: the next frame it sends to that neighbour carries them (:class:`AckedData`), and
+:meth:`ReliableLinks.pay_acks` sends the rest as one :class:`Acks` message. A protocol
+that sends in batches anyway (the tree role assignment) then sends about half the
+messages; it must call :meth:`~ReliableLinks.pay_acks` soon after it receives (well
+within the sender's ``rto``, or the sender retransmits needlessly).
 """
 
 from __future__ import annotations
@@ -17,7 +24,7 @@ from typing import Any
 
 from protocols.base import Context
 
-__all__ = ["Ack", "Data", "ReliableLinks"]
+__all__ = ["Ack", "AckedData", "Acks", "Data", "ReliableLinks"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -35,6 +42,22 @@ class Ack:
     seq: int
 
 
+@dataclass(frozen=True, slots=True)
+class AckedData:
+    """A payload frame that also acknowledges the frames ``acks`` of the other direction."""
+
+    seq: int
+    payload: Any
+    acks: tuple[int, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Acks:
+    """Acknowledgement of the frames ``seqs``."""
+
+    seqs: tuple[int, ...]
+
+
 class ReliableLinks:
     """One robot's end of its reliable links.
 
@@ -42,15 +65,22 @@ class ReliableLinks:
     ----------
     rto : float
         Retransmission time-out: unacknowledged frames older than this are resent.
+    delayed_acks : bool
+        Owe acknowledgements and send them with the next frame to the same neighbour, or
+        with :meth:`pay_acks`, rather than one :class:`Ack` per frame at once.
     """
 
-    __slots__ = ("rto", "_next_seq", "_pending", "_seen", "retransmissions")
+    __slots__ = (
+        "rto", "delayed", "_next_seq", "_pending", "_seen", "_owed", "retransmissions",
+    )  # fmt: skip
 
-    def __init__(self, rto: float) -> None:
+    def __init__(self, rto: float, delayed_acks: bool = False) -> None:
         self.rto = rto
+        self.delayed = delayed_acks
         self._next_seq: dict[int, int] = {}
         self._pending: dict[int, dict[int, tuple[float, Any]]] = {}
         self._seen: dict[int, set[int]] = {}
+        self._owed: dict[int, list[int]] = {}  # delayed acks: neighbour -> frames owed
         self.retransmissions = 0
 
     def send(self, ctx: Context, to: int, payload: Any) -> None:
@@ -58,7 +88,25 @@ class ReliableLinks:
         seq = self._next_seq.get(to, 0)
         self._next_seq[to] = seq + 1
         self._pending.setdefault(to, {})[seq] = (ctx.now, payload)
-        ctx.send(to, Data(seq, payload))
+        owed = self._owed.pop(to, None) if self.delayed else None
+        ctx.send(to, Data(seq, payload) if owed is None else AckedData(seq, payload, tuple(owed)))
+
+    def pay_acks(self, ctx: Context) -> None:
+        """Send every acknowledgement still owed, one :class:`Acks` per neighbour."""
+        owed, self._owed = self._owed, {}
+        for to in sorted(owed):
+            ctx.send(to, Acks(tuple(owed[to])))
+
+    @property
+    def owing(self) -> bool:
+        """Whether acknowledgements are owed (delayed acks only)."""
+        return bool(self._owed)
+
+    def _acked(self, sender: int, seqs: tuple[int, ...]) -> None:
+        pending = self._pending.get(sender)
+        if pending is not None:
+            for seq in seqs:
+                pending.pop(seq, None)
 
     def receive(self, ctx: Context, sender: int, msg: Any) -> Any | None:
         """Handle a link frame; return a payload that is new, else None."""
@@ -67,9 +115,21 @@ class ReliableLinks:
             if pending is not None:
                 pending.pop(msg.seq, None)
             return None
-        if not isinstance(msg, Data):
+        if isinstance(msg, Acks):
+            self._acked(sender, msg.seqs)
             return None
-        ctx.send(sender, Ack(msg.seq))
+        if isinstance(msg, AckedData):
+            self._acked(sender, msg.acks)
+        elif not isinstance(msg, Data):
+            return None
+        if self.delayed:
+            owed = self._owed.get(sender)
+            if owed is None:
+                self._owed[sender] = [msg.seq]
+            else:
+                owed.append(msg.seq)
+        else:
+            ctx.send(sender, Ack(msg.seq))
         seen = self._seen.setdefault(sender, set())
         if msg.seq in seen:
             return None
@@ -86,7 +146,11 @@ class ReliableLinks:
                 if now - sent_at >= self.rto:
                     frames[seq] = (now, payload)
                     self.retransmissions += 1
-                    ctx.send(to, Data(seq, payload))
+                    owed = self._owed.pop(to, None) if self.delayed else None
+                    if owed is None:
+                        ctx.send(to, Data(seq, payload))
+                    else:
+                        ctx.send(to, AckedData(seq, payload, tuple(owed)))
 
     def forget(self, to: int) -> None:
         """Stop retransmitting to ``to`` (presumed crashed)."""

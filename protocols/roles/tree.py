@@ -37,8 +37,10 @@ path per home it visits. Up to ``patience`` refusals the outcome is the deferred
 Items to one neighbour are collected for ``batch`` seconds and sent as one
 :class:`Bundle`; every message travels over :class:`~protocols.blocks.reliable.ReliableLinks`
 (acknowledged, retransmitted every ``rto``), so loss, duplication and reordering are
-survived. Crashes are not: a crashed robot's subtree is cut off and the root waits for
-ever (the claims method releases crashed robots; use it when robots may crash).
+survived. Acknowledgements are delayed to the next flush and ride on its bundles (one
+:class:`~protocols.blocks.reliable.Acks` message for a neighbour no bundle goes to).
+Crashes are not survived: a crashed robot's subtree is cut off and the root waits for ever
+(the claims method releases crashed robots; use it when robots may crash).
 
 Preferences are the claims method's: ``pref[r]`` are the robot's stream's first ``N``
 draws (or given); a robot keeps only its ``patience + 1`` best.
@@ -183,7 +185,8 @@ class TreeRolesRobot(Protocol):
         self.me = -1
         self.n = 0
         self.neighbours: tuple[int, ...] = ()
-        self.links = ReliableLinks(params.rto)
+        # acks ride on the next frame to the same neighbour, or go with the next flush
+        self.links = ReliableLinks(params.rto, delayed_acks=True)
         # the tree
         self.parent = -1
         self.in_tree = False
@@ -355,6 +358,9 @@ class TreeRolesRobot(Protocol):
     # -- messages -------------------------------------------------------------------------
     def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
         payload = self.links.receive(ctx, sender, msg)
+        if self.links.owing and not self._flush_armed:  # the ack goes with the next flush
+            self._flush_armed = True
+            ctx.set_timer("flush", self.params.batch)
         if payload is None:
             return
         if isinstance(payload, Bundle):
@@ -406,6 +412,7 @@ class TreeRolesRobot(Protocol):
                 if hop == self.parent:
                     held, self._held_up = self._held_up, 0
                 self._send(ctx, hop, Bundle(tuple(out[hop]), held))
+            self.links.pay_acks(ctx)  # the acks no bundle carried
         elif name == "pulse":
             self._pulse_armed = False
             self.links.retransmit(ctx)
