@@ -13,8 +13,9 @@ With ``delayed_acks`` the receiver owes its acknowledgements instead of sending 
 once: the next frame it sends to that neighbour carries them (:class:`AckedData`), and
 :meth:`ReliableLinks.pay_acks` sends the rest as one :class:`Acks` message. A protocol
 that sends in batches anyway (the tree role assignment) then sends fewer messages (16 %
-fewer there: most acks still go alone, as one message per neighbour); it must call :meth:`~ReliableLinks.pay_acks` soon after it receives (well
-within the sender's ``rto``, or the sender retransmits needlessly).
+fewer there: most acks still go alone, one message per neighbour); it must call
+:meth:`~ReliableLinks.pay_acks` soon after it receives (well within the sender's ``rto``,
+or the sender retransmits needlessly).
 """
 
 from __future__ import annotations

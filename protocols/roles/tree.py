@@ -42,8 +42,10 @@ survived. Acknowledgements are delayed to the next flush and ride on its bundles
 Crashes are not survived: a crashed robot's subtree is cut off and the root waits for ever
 (the claims method releases crashed robots; use it when robots may crash).
 
-Preferences are the claims method's: ``pref[r]`` are the robot's stream's first ``N``
-draws (or given); a robot keeps only its ``patience + 1`` best.
+Preferences are i.i.d. uniform as in the claims method, but a robot draws only the
+``patience + 1`` best of its ``N`` (:func:`_top_draws`: the same distribution, in
+``O(patience)`` rather than ``O(N)`` time, so the set-up is no ``N^2`` term); given
+preferences are ranked as they are.
 """
 
 from __future__ import annotations
@@ -159,7 +161,8 @@ class TreeRolesRobot(Protocol):
     ----------
     params : TreeRolesParams
     preferences : array_like, optional
-        ``pref[r]`` for every role (default: the robot's stream's first ``N`` draws).
+        ``pref[r]`` for every role (default: i.i.d. uniform, of which the robot draws only
+        its best ``patience + 1``).
 
     Attributes
     ----------
@@ -221,8 +224,11 @@ class TreeRolesRobot(Protocol):
         self.me, self.n = ctx.id, ctx.config.robots
         rc = ctx.config.comm_range
         self.neighbours = tuple(nb.id for nb in ctx.sense() if nb.dist <= rc)
-        pref = ctx.rng.random(self.n) if self._given is None else self._given
-        self._ranked = _best(pref, self.params.patience + 1)
+        k = self.params.patience + 1
+        if self._given is None:
+            self._ranked = _top_draws(ctx.rng, self.n, k)
+        else:
+            self._ranked = _best(self._given, k)
         ctx.pause_ticks()  # the links' retransmissions run on a timer, only while needed
         if self.me == self.params.root:
             self.in_tree = True
@@ -429,3 +435,18 @@ def _best(pref: np.ndarray, k: int) -> Ranked:
     cut = np.argpartition(-pref, k - 1)[:k] if k < n else np.arange(n)
     ordered = cut[np.lexsort((cut, -pref[cut]))]
     return tuple((int(r), float(pref[r])) for r in ordered)
+
+
+def _top_draws(rng: np.random.Generator, n: int, k: int) -> Ranked:
+    """The ``k`` best of ``n`` i.i.d. uniform preferences, with their roles, best first,
+    drawn without the other ``n - k``.
+
+    The roles of the ``k`` largest of ``n`` exchangeable draws are a uniform random
+    ``k``-subset, independent of the values; the values are the top order statistics,
+    ``U(n) = V1 ** (1 / n)`` and ``U(n - j) = U(n - j + 1) * V(j + 1) ** (1 / (n - j))``
+    with ``V`` i.i.d. uniform (Renyi's representation).
+    """
+    k = min(k, n)
+    roles = rng.choice(n, size=k, replace=False)
+    values = np.cumprod(rng.random(k) ** (1.0 / np.arange(n, n - k, -1)))
+    return tuple(zip(roles.tolist(), values.tolist(), strict=True))

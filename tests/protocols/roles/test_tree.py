@@ -204,3 +204,22 @@ def test_the_command_refuses_crashes_with_the_tree_method(capsys):
     assert main(["run", "roles", "--method", "tree", "--crash", "3@0.5"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "does not survive crashes" in err[0] and "claims" in err[0]
+
+
+def test_a_robot_draws_only_its_best_preferences_with_the_right_law():
+    # the j-th largest of n uniforms has mean (n + 1 - j) / (n + 1); its roles are a
+    # uniform subset: distinct, every role as likely
+    from protocols.roles.tree import _top_draws
+
+    rng = np.random.default_rng(11)
+    n, k, runs = 50, 5, 4000
+    draws = [_top_draws(rng, n, k) for _ in range(runs)]
+    values = np.array([[v for _, v in d] for d in draws])
+    roles = np.array([[r for r, _ in d] for d in draws])
+    assert (np.diff(values, axis=1) < 0).all() and (values < 1).all()
+    expected = (n + 1 - np.arange(1, k + 1)) / (n + 1)
+    assert np.abs(values.mean(axis=0) - expected).max() < 0.003
+    assert all(len(set(row)) == k for row in roles.tolist())
+    counts = np.bincount(roles.ravel(), minlength=n)
+    assert counts.min() > 0.8 * runs * k / n and counts.max() < 1.2 * runs * k / n
+    assert _top_draws(rng, 3, 10) and len(_top_draws(rng, 3, 10)) == 3
