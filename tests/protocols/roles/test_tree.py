@@ -223,3 +223,16 @@ def test_a_robot_draws_only_its_best_preferences_with_the_right_law():
     counts = np.bincount(roles.ravel(), minlength=n)
     assert counts.min() > 0.8 * runs * k / n and counts.max() < 1.2 * runs * k / n
     assert _top_draws(rng, 3, 10) and len(_top_draws(rng, 3, 10)) == 3
+
+
+@pytest.mark.parametrize("end", [1.0, 4.0])
+def test_a_partition_that_heals_delays_but_never_breaks_the_assignment(pl30, end):
+    # half the swarm cut off from t = 0: the tree cannot span it until the cut heals (the
+    # retransmissions get through then), so nobody is final before ``end``
+    from swarm_des.config import FaultConfig, Partition
+
+    faults = FaultConfig(partitions=(Partition(robots=tuple(range(15)), start=0.0, end=end),))
+    cfg = pl30.swarm_config(awake=True, faults=faults, radio=RadioConfig(loss=0.05))
+    summary, sim, _ = run_tree_roles(pl30, TreeRolesParams(), seed=3, config=cfg)
+    _ok(summary)
+    assert min(r.final_time for r in sim.protocols) >= end
