@@ -108,6 +108,8 @@ class ReliableLinks:
         if pending is not None:
             for seq in seqs:
                 pending.pop(seq, None)
+            if not pending:  # only links with frames in flight are kept (retransmit's scan)
+                del self._pending[sender]
 
     def receive(self, ctx: Context, sender: int, msg: Any) -> Any | None:
         """Handle a link frame; return a payload that is new, else None."""
@@ -115,6 +117,8 @@ class ReliableLinks:
             pending = self._pending.get(sender)
             if pending is not None:
                 pending.pop(msg.seq, None)
+                if not pending:
+                    del self._pending[sender]
             return None
         if isinstance(msg, Acks):
             self._acked(sender, msg.seqs)
@@ -142,7 +146,9 @@ class ReliableLinks:
         now = ctx.now
         for to in sorted(self._pending):
             frames = self._pending[to]
-            for seq in sorted(frames):
+            # a link's frames were added in sequence order and a resend keeps its place,
+            # so the dict's order is the ascending order
+            for seq in frames:
                 sent_at, payload = frames[seq]
                 if now - sent_at >= self.rto:
                     frames[seq] = (now, payload)
@@ -160,4 +166,4 @@ class ReliableLinks:
     @property
     def idle(self) -> bool:
         """Whether every frame sent has been acknowledged."""
-        return not any(self._pending.values())
+        return not self._pending  # (a link whose frames are all acknowledged is dropped)
