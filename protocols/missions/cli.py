@@ -50,6 +50,14 @@ class FullScenario(Scenario):
         parser.add_argument(
             "--cycles", type=int, default=1, help="repeat the mission this many times (default 1)"
         )
+        if self.mission == "full":  # (loop-first assigns its roles on the loop)
+            parser.add_argument(
+                "--roles-method",
+                choices=("claims", "tree"),
+                default="claims",
+                help="role stage: claims (every robot holds every claim; survives crashes) or "
+                "tree (tickets to role homes on a labelled tree; no crashes)",
+            )
         run_flags(parser, until=3000.0, snapshot=1.0)
         parser.add_argument(
             "--stall",
@@ -75,6 +83,9 @@ class FullScenario(Scenario):
             snap = 1.0
         base = mission_config(robots, shapes)
         config = env.swarm_config(robots=robots, arena=base.arena, snapshot_interval=snap)
+        mission = self.mission
+        if getattr(args, "roles_method", "claims") == "tree":
+            mission = "full-tree"
         out = run_mission(
             shapes,
             seed=env.seed,
@@ -82,7 +93,7 @@ class FullScenario(Scenario):
             seed_fraction=args.seed_fraction,
             until=args.until,
             progress=env.progress,
-            mission=self.mission,
+            mission=mission,
             cycles=args.cycles,
             stall=args.stall,
         )
@@ -90,7 +101,7 @@ class FullScenario(Scenario):
         summary = {
             "robots": robots,
             "seed": env.seed,
-            "mission": self.mission,
+            "mission": mission,
             "completed": out.completed,
             "robots_live": out.live,
             "shape": out.shape,
@@ -116,7 +127,7 @@ class FullScenario(Scenario):
             write_artifacts=_mission_artifacts(out, shapes, config.arena),
             extra_config={
                 "protocol": {
-                    "mission": self.mission,
+                    "mission": mission,
                     "shapes": [s.source for s in shapes],
                     "seed_fraction": args.seed_fraction,
                 }

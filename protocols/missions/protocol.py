@@ -65,12 +65,14 @@ from protocols.loop_formation.stage import LOOP
 from protocols.reshape.protocol import ReshapeParams
 from protocols.reshape.stage import RESHAPE
 from protocols.roles.protocol import RolesParams
-from protocols.roles.stage import ORDER, RING_ROLES, ROLES
+from protocols.roles.stage import ORDER, RING_ROLES, ROLES, TREE_ROLES
+from protocols.roles.tree import TreeRolesParams
 from swarm_des.errors import ConfigError
 from swarm_des.shapes import interior_angles, resample
 
 __all__ = [
     "FULL",
+    "FULL_TREE",
     "LOOP_FIRST",
     "LOOP_FIRST_WAVE",
     "Advance",
@@ -83,6 +85,8 @@ __all__ = [
 
 #: Stage names of the ``full`` mission, in order.
 FULL = ("aggregate", "decide", "roles", "loop", "reshape")
+#: The same with the tree role assignment (no N x N views; no crashes).
+FULL_TREE = ("aggregate", "decide", "tree-roles", "loop", "reshape")
 #: Stage names of the ``loop-first`` mission (demo 2 order), in order: decision making and
 #: role assignment on the loop by its two neighbours (the reference's demo_2 loop rules); the
 #: ``order`` wave gives every robot its loop order, which the shifted role consensus needs.
@@ -99,6 +103,7 @@ STAGES: dict[str, StageSpec] = {
         DECIDE,
         DECIDE_LOOP,
         ROLES,
+        TREE_ROLES,
         ORDER,
         ROLES_LOOP,
         RING_ROLES,
@@ -175,6 +180,7 @@ class MissionPlan:
     aggregation: AggregationParams = field(default_factory=AggregationParams)
     consensus: ConsensusParams | None = None
     roles: RolesParams = field(default_factory=RolesParams)
+    tree_roles: TreeRolesParams = field(default_factory=TreeRolesParams)
     # the loop stage starts from the gathered network: free robots search around it
     loop: LoopFormationParams = field(default_factory=lambda: LoopFormationParams(home_leash=1.0))
     reshape: ReshapeParams = field(default_factory=ReshapeParams)

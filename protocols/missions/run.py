@@ -15,6 +15,7 @@ from protocols.loop_formation.protocol import absent_wait
 from protocols.loop_formation.run import loop_formed
 from protocols.missions.protocol import (
     FULL,
+    FULL_TREE,
     LOOP_FIRST,
     LOOP_FIRST_WAVE,
     MissionPlan,
@@ -32,13 +33,19 @@ from protocols.rules.loop_measure import (
     turning_number,
 )
 from swarm_des.config import SwarmConfig
+from swarm_des.errors import ConfigError
 from swarm_des.shapes import Shape
 from swarm_des.simulation import Simulation
 from swarm_des.stall import StallWatch
 from swarm_des.trace import RunResult
 
 #: Stage lists of the missions by name.
-_MISSIONS = {"full": FULL, "loop-first": LOOP_FIRST, "loop-first-wave": LOOP_FIRST_WAVE}
+_MISSIONS = {
+    "full": FULL,
+    "full-tree": FULL_TREE,
+    "loop-first": LOOP_FIRST,
+    "loop-first-wave": LOOP_FIRST_WAVE,
+}
 
 __all__ = ["MissionOutcome", "MissionWatch", "mission_config", "run_mission"]
 
@@ -149,6 +156,11 @@ class MissionWatch:
             return len({_offset(r, k) for r in robots}) == 1
         if name == "roles":
             return sorted(_role(r, k, i) for i, r in enumerate(robots)) == list(range(n))
+        if name == "tree-roles":
+            if any(r.index > k for r in robots):
+                return True  # a robot moves on only when final, after every role was held
+            holders = [r.inner.holder[1] for r in robots if r.inner.holder is not None]
+            return sorted(holders) == list(range(n))
         if name == "ring-roles":
             if any(r.role < 0 for r in robots):
                 return False
@@ -305,8 +317,9 @@ def run_mission(
         Fraction of aggregation seed robots (the reference's 10 %).
     until : float
         Simulated-time cap.
-    mission : {"full", "loop-first", "loop-first-wave"}
-        Which stages (when ``plan`` is not given).
+    mission : {"full", "full-tree", "loop-first", "loop-first-wave"}
+        Which stages (when ``plan`` is not given); ``full-tree`` is ``full`` with the tree
+        role assignment (refused with crash faults).
     observers : sequence of Observer
         Extra observers of the run (e.g. a benchmark's wall clock).
     cycles : int
@@ -318,6 +331,12 @@ def run_mission(
     n = shapes[0].n
     if config is None:
         config = mission_config(n, shapes)
+    stages = plan.stages if plan is not None else _MISSIONS[mission]
+    if config.faults.crashes and any(s.partition("@")[0] == "tree-roles" for s in stages):
+        raise ConfigError(
+            f"mission {mission}: {len(config.faults.crashes)} robot crash(es) in the faults; "
+            "the tree-roles stage does not survive crashes: use the claims role assignment"
+        )
     if plan is None:
         targets, names = shape_targets(shapes)
         plan = MissionPlan(

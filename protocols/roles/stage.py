@@ -1,6 +1,6 @@
-"""Role assignment as mission stages: by claims on the network (``roles``), and by one
-wave around the loop that hands out the loop order (``order``) or the roles themselves
-(``ring-roles``).
+"""Role assignment as mission stages: by claims on the network (``roles``), by tickets to
+role homes on a labelled tree (``tree-roles``), and by one wave around the loop that hands
+out the loop order (``order``) or the roles themselves (``ring-roles``).
 
 ``roles`` ends when the robot learns the assignment is final; the ring waves end when the
 token has passed the robot, and spread on their own (robot 0 starts them, a design
@@ -15,8 +15,9 @@ from protocols.base import Context, MissionMemory, StageSpec
 from protocols.blocks.stage import StageProtocol
 from protocols.roles.protocol import ClaimLedger, RolesRobot
 from protocols.roles.ring import RingRoles
+from protocols.roles.tree import TreeRolesRobot
 
-__all__ = ["ORDER", "RING_ROLES", "ROLES"]
+__all__ = ["ORDER", "RING_ROLES", "ROLES", "TREE_ROLES"]
 
 
 def _final(protocol: Any) -> bool:
@@ -25,6 +26,10 @@ def _final(protocol: Any) -> bool:
 
 def _take_role(protocol: Any, memory: MissionMemory, robot_id: int) -> None:
     memory.role = int(protocol.role_of(robot_id))  # -1: released (presumed crashed)
+
+
+def _take_tree_role(protocol: Any, memory: MissionMemory, robot_id: int) -> None:
+    memory.role = int(protocol.own_role)
 
 
 def _ring_wave(memory: MissionMemory, learnt: str) -> StageProtocol:
@@ -49,6 +54,15 @@ ROLES = StageSpec(
     make=_claims_robot,
     done=_final,
     harvest=_take_role,
+    needs_role=True,
+)
+
+#: No crashes: a crashed robot cuts its subtree off (the mission refuses the combination).
+TREE_ROLES = StageSpec(
+    name="tree-roles",
+    make=lambda m: TreeRolesRobot(m.plan.tree_roles),
+    done=lambda protocol: bool(protocol.closed),  # final, and no item for others to route
+    harvest=_take_tree_role,
     needs_role=True,
 )
 

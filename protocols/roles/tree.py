@@ -32,7 +32,11 @@ path per home it visits. Up to ``patience`` refusals the outcome is the deferred
    tree with the tickets' traffic, and the root, once all ``N`` roles are held, sends
    :class:`Final` down. ``N`` homes then hold ``N`` distinct tickets, one per robot, so no
    ticket is on its way and the holders are final: every home tells its holder its role
-   (a ``"f"`` item routed to the holder's label), and the robot acts on it.
+   (a ``"f"`` item routed to the holder's label). Robots that know their role are counted
+   up the tree the same way, and at ``N`` the root sends :class:`Done` down: from then on
+   no item passes through anybody, so a robot may leave (a mission's next stage starts on
+   :attr:`TreeRolesRobot.closed`, not on ``final``: a final robot may still have others'
+   items to route).
 
 Items to one neighbour are collected for ``batch`` seconds and sent as one
 :class:`Bundle`; every message travels over :class:`~protocols.blocks.reliable.ReliableLinks`
@@ -64,6 +68,7 @@ from swarm_des.validate import check_fields
 __all__ = [
     "Bundle",
     "Decline",
+    "Done",
     "Final",
     "Grow",
     "Label",
@@ -110,16 +115,23 @@ class Label:
 
 @dataclass(frozen=True, slots=True)
 class Bundle:
-    """Claim and verdict items for (or through) the receiver, and ``held``: roles that
-    became held in the sender's subtree since its last bundle to its parent."""
+    """Claim and verdict items for (or through) the receiver; ``held`` and ``finals``:
+    roles that became held, and robots that became final, in the sender's subtree since
+    its last bundle to its parent."""
 
     items: tuple[Item, ...]
     held: int = 0
+    finals: int = 0
 
 
 @dataclass(frozen=True, slots=True)
 class Final:
     """Every role is held: the assignment is final."""
+
+
+@dataclass(frozen=True, slots=True)
+class Done:
+    """Every robot knows its role: no item will pass through anyone again."""
 
 
 @dataclass(frozen=True)
@@ -172,6 +184,9 @@ class TreeRolesRobot(Protocol):
         As a home, the ticket it holds (:data:`Holder`).
     final : bool
         Whether the robot knows its role, for good (``own_role``).
+    closed : bool
+        Whether it knows every robot knows its role (told :class:`Done`): nothing more
+        passes through it.
     own_role : int
         The role it holds (-1 until final).
     rank : int
@@ -216,6 +231,9 @@ class TreeRolesRobot(Protocol):
         self._out: dict[int, list[Item]] = {}
         self._held_up = 0
         self._held_total = 0  # at the root: roles held in the whole tree
+        self._finals_up = 0  # robots final below us not yet reported up (and ourselves)
+        self._finals_total = 0  # at the root: robots final in the whole tree
+        self.closed = False  # told Done: the stage may end (a mission moves on)
         self._flush_armed = False
         self._pulse_armed = False
 
@@ -360,6 +378,24 @@ class TreeRolesRobot(Protocol):
         self.own_role, self.rank = role, rank
         ctx.record("final", role=role, rank=rank)
         ctx.set_state(f"final{role}")
+        self._count_finals(ctx, 1)
+
+    def _count_finals(self, ctx: Context, k: int) -> None:
+        """Count robots that know their role up the tree; at ``N`` the root sends Done."""
+        if self.me == self.params.root:
+            self._finals_total += k
+            if self._finals_total == self.n:
+                self._close(ctx)
+        else:
+            self._finals_up += k
+            self._queue(ctx, self.parent)
+
+    def _close(self, ctx: Context) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        for child in self._kids:
+            self._send(ctx, child, Done())
 
     # -- messages -------------------------------------------------------------------------
     def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
@@ -373,6 +409,8 @@ class TreeRolesRobot(Protocol):
             if payload.held:
                 self._free[sender] -= payload.held
                 self._count_held(ctx, payload.held)
+            if payload.finals:
+                self._count_finals(ctx, payload.finals)
             for item in payload.items:
                 self._route(ctx, item)
         elif isinstance(payload, Grow):
@@ -392,6 +430,8 @@ class TreeRolesRobot(Protocol):
             self._take_label(ctx, payload.start)
         elif isinstance(payload, Final):
             self._spread_final(ctx)
+        elif isinstance(payload, Done):
+            self._close(ctx)
 
     def _send(self, ctx: Context, to: int, msg: Any) -> None:
         self.links.send(ctx, to, msg)
@@ -414,10 +454,11 @@ class TreeRolesRobot(Protocol):
             self._flush_armed = False
             out, self._out = self._out, {}
             for hop in sorted(out):
-                held = 0
+                held = finals = 0
                 if hop == self.parent:
                     held, self._held_up = self._held_up, 0
-                self._send(ctx, hop, Bundle(tuple(out[hop]), held))
+                    finals, self._finals_up = self._finals_up, 0
+                self._send(ctx, hop, Bundle(tuple(out[hop]), held, finals))
             self.links.pay_acks(ctx)  # the acks no bundle carried
         elif name == "pulse":
             self._pulse_armed = False

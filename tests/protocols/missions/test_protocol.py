@@ -11,6 +11,7 @@ from analysis.animation import animation_path
 from protocols.blocks.ring import RingToken
 from protocols.missions.protocol import (
     FULL,
+    FULL_TREE,
     LOOP_FIRST,
     LOOP_FIRST_WAVE,
     Advance,
@@ -131,6 +132,25 @@ def test_loop_first_wave_variant_n30(shapes30: list) -> None:
     assert list(out.stage_times) == list(LOOP_FIRST_WAVE)
 
 
+@pytest.mark.parametrize("seed", [1, 5])
+def test_full_mission_with_the_tree_role_assignment_n30(shapes30: list, seed: int) -> None:
+    # the tree-roles stage ends on Done (every robot knows its role), not on a robot's own
+    # role: a final robot that left at once would drop the items it routes for others
+    out = run_mission(shapes30, seed=seed, mission="full-tree")
+    check_outcome(out, shapes30)
+    assert list(out.stage_times) == list(FULL_TREE)
+    assert out.result.metrics["messages_lost"] < 1000  # no link left retransmitting for ever
+
+
+def test_the_tree_role_assignment_refuses_crashes_in_a_mission(shapes30: list) -> None:
+    from swarm_des.config import Crash, FaultConfig
+    from swarm_des.errors import ConfigError
+
+    cfg = mission_config(30, shapes30, faults=FaultConfig(crashes=(Crash(robot=3, time=5.0),)))
+    with pytest.raises(ConfigError, match="tree-roles stage does not survive crashes"):
+        run_mission(shapes30, seed=1, config=cfg, mission="full-tree")
+
+
 def test_mission_same_seed_same_trace() -> None:
     shapes = [catalogue_shape(s, 12) for s in ("square", "circle")]
     a = run_mission(shapes, seed=2)
@@ -220,6 +240,22 @@ def test_cli_full_errors(capsys: pytest.CaptureFixture[str]) -> None:
     assert "must differ" in capsys.readouterr().err
     assert main(["run", "full", "--robots", "30", "--cycles", "0", "--quiet"]) == 2
     assert "--cycles: must be >= 1" in capsys.readouterr().err
+
+
+def test_cli_full_with_the_tree_role_assignment(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "t"
+    argv = ["run", "full", "--robots", "12", "--shapes", "square,circle", "--roles-method"]
+    assert main([*argv, "tree", "--seed", "2", "--out", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["mission"] == "full-tree" and doc["completed"]
+    assert "tree-roles" in doc["stage_times"]
+    assert main(["run", "full", "--config", str(out / "config.toml"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["digest"] == doc["digest"]
+    # loop-first assigns its roles on the loop: no such flag there
+    assert main(["run", "loop-first", "--robots", "12", "--roles-method", "tree"]) == 2
+    capsys.readouterr()
 
 
 def test_cli_loop_first(capsys: pytest.CaptureFixture[str]) -> None:
