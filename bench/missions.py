@@ -5,6 +5,7 @@ Usage::
     python bench/missions.py                      # full mission, N = 30, 100, 300
     python bench/missions.py --robots 30,100 --mission loop-first --seeds 3
     python bench/missions.py --robots 300 --seeds 2 --first-seed 5   # seeds 5 and 6
+    python bench/missions.py --robots 300 --mission full-tree  # the tree role assignment
 
 Prints one line per run and per stage, then the growth laws: for each stage and for the whole
 run, the exponent ``b`` of the least-squares fit ``y = a N^b`` of the median simulated time and
@@ -114,7 +115,7 @@ def growth_table(runs: list[dict]) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", default="30,100,300", help="comma-separated robot counts")
-    parser.add_argument("--mission", default="full", choices=("full", "loop-first"))
+    parser.add_argument("--mission", default="full", choices=("full", "full-tree", "loop-first"))
     parser.add_argument("--seeds", type=int, default=1, help="how many seeds per robot count")
     parser.add_argument("--first-seed", type=int, default=0, help="seeds run from this one on")
     parser.add_argument("--until", type=float, default=6000.0, help="simulated-time cap")
