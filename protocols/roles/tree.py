@@ -6,8 +6,9 @@ robot holds a view of all ``N`` claims, so a run holds ``N * N`` entries and its
 like ``N^2``. Here a claim travels to one robot at a time, the *home* of its role, which
 keeps the best claim it has been sent and sends the other on: a robot holds its own few
 preferences and, as a home, the best claim on its role, and a claim costs about one tree
-path per home it visits. Up to ``patience`` refusals the outcome is the deferred-acceptance
-(Gale-Shapley) matching, robots proposing, homes preferring the larger ``(value, id)``.
+path per home it visits. When no ticket runs out of the roles it ranks (``patience`` of
+``N - 1`` makes sure), the outcome is the deferred-acceptance (Gale-Shapley) matching,
+robots proposing, homes preferring the larger ``(value, id)``.
 
 1. **Tree** (an echo): the root (robot ``root``) sends :class:`Grow` to its neighbours; a
    robot's parent is the first robot that grew it, it grows its other neighbours and, once
