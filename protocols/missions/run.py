@@ -158,7 +158,7 @@ class MissionWatch:
             return sorted(_role(r, k, i) for i, r in enumerate(robots)) == list(range(n))
         if name == "tree-roles":
             if any(r.index > k for r in robots):
-                return True  # a robot moves on only when final, after every role was held
+                return True  # a robot moves on only on Done, once every robot knows its role
             holders = [r.inner.holder[1] for r in robots if r.inner.holder is not None]
             return sorted(holders) == list(range(n))
         if name == "ring-roles":
