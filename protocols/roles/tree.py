@@ -78,6 +78,8 @@ __all__ = [
     "TreeRolesRobot",
 ]
 
+#: The two counts that go up the tree: roles held (Final at N), robots final (Done at N).
+_HELD, _FINALS = 0, 1
 #: The robot's ranked roles on a ticket: ``((role, value), ...)``, best first.
 Ranked = tuple[tuple[int, float], ...]
 #: Items routed on the tree, each tagged by its first field:
@@ -228,12 +230,12 @@ class TreeRolesRobot(Protocol):
         self.holder: Holder | None = None
         self.refusals = 0
         self._told_final = False
-        # outgoing items per neighbour, and roles held below us not yet reported up
+        # outgoing items per neighbour; the two counts that go up the tree (_HELD: roles
+        # held, _FINALS: robots final), below us and not yet reported (at the root: in the
+        # whole tree)
         self._out: dict[int, list[Item]] = {}
-        self._held_up = 0
-        self._held_total = 0  # at the root: roles held in the whole tree
-        self._finals_up = 0  # robots final below us not yet reported up (and ourselves)
-        self._finals_total = 0  # at the root: robots final in the whole tree
+        self._up = [0, 0]
+        self._total = [0, 0]
         self.closed = False  # told Done: the stage may end (a mission moves on)
         self._flush_armed = False
         self._pulse_armed = False
@@ -341,7 +343,7 @@ class TreeRolesRobot(Protocol):
         best = self.holder
         if best is None:
             self.holder = claim
-            self._count_held(ctx, 1)
+            self._tally(ctx, _HELD, 1)
             return
         self.refusals += 1
         if (claim[0], claim[1]) > (best[0], best[1]):
@@ -352,14 +354,19 @@ class TreeRolesRobot(Protocol):
         else:
             self._route_any(ctx, ("a", robot, where))
 
-    def _count_held(self, ctx: Context, k: int) -> None:
-        if self.me == self.params.root:
-            self._held_total += k
-            if self._held_total == self.n:
+    def _tally(self, ctx: Context, count: int, k: int) -> None:
+        """Count ``k`` more roles held (``_HELD``) or robots final (``_FINALS``) up the tree;
+        at ``N`` the root sends :class:`Final` or :class:`Done` down."""
+        if self.me != self.params.root:
+            self._up[count] += k
+            self._queue(ctx, self.parent)  # (the flush carries the counts up)
+            return
+        self._total[count] += k
+        if self._total[count] == self.n:
+            if count == _HELD:
                 self._spread_final(ctx)
-        else:
-            self._held_up += k
-            self._queue(ctx, self.parent)
+            else:
+                self._close(ctx)
 
     # -- finality -------------------------------------------------------------------------
     def _spread_final(self, ctx: Context) -> None:
@@ -379,17 +386,7 @@ class TreeRolesRobot(Protocol):
         self.own_role, self.rank = role, rank
         ctx.record("final", role=role, rank=rank)
         ctx.set_state(f"final{role}")
-        self._count_finals(ctx, 1)
-
-    def _count_finals(self, ctx: Context, k: int) -> None:
-        """Count robots that know their role up the tree; at ``N`` the root sends Done."""
-        if self.me == self.params.root:
-            self._finals_total += k
-            if self._finals_total == self.n:
-                self._close(ctx)
-        else:
-            self._finals_up += k
-            self._queue(ctx, self.parent)
+        self._tally(ctx, _FINALS, 1)
 
     def _close(self, ctx: Context) -> None:
         if self.closed:
@@ -409,9 +406,9 @@ class TreeRolesRobot(Protocol):
         if isinstance(payload, Bundle):
             if payload.held:
                 self._free[sender] -= payload.held
-                self._count_held(ctx, payload.held)
+                self._tally(ctx, _HELD, payload.held)
             if payload.finals:
-                self._count_finals(ctx, payload.finals)
+                self._tally(ctx, _FINALS, payload.finals)
             for item in payload.items:
                 self._route(ctx, item)
         elif isinstance(payload, Grow):
@@ -457,8 +454,8 @@ class TreeRolesRobot(Protocol):
             for hop in sorted(out):
                 held = finals = 0
                 if hop == self.parent:
-                    held, self._held_up = self._held_up, 0
-                    finals, self._finals_up = self._finals_up, 0
+                    held, finals = self._up
+                    self._up = [0, 0]
                 self._send(ctx, hop, Bundle(tuple(out[hop]), held, finals))
             self.links.pay_acks(ctx)  # the acks no bundle carried
         elif name == "pulse":
