@@ -166,8 +166,11 @@ def run_tree_roles(
     preferences: np.ndarray | None = None,
     until: float = 600.0,
     progress: Callable[[float, float], None] | None = None,
+    robot: type[TreeRolesRobot] = TreeRolesRobot,
 ) -> tuple[dict[str, Any], Simulation, Any]:
     """Run the tree role assignment (:mod:`protocols.roles.tree`) on a placed network.
+
+    ``robot`` may be a subclass (the tests plant bugs in one to see the checks catch them).
 
     The run stops when every robot is final (or at ``until``). The observer checks that
     the robots' own roles are a permutation of ``0..N-1``; there are no views to compare
@@ -192,7 +195,7 @@ def run_tree_roles(
         )
 
     def factory(i: int) -> TreeRolesRobot:
-        return TreeRolesRobot(params, None if preferences is None else preferences[i])
+        return robot(params, None if preferences is None else preferences[i])
 
     sim = Simulation(cfg, factory, seed=seed, positions=placement.positions)
 

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from protocols.roles.run import run_tree_roles
 from protocols.roles.tree import TreeRolesParams, TreeRolesRobot, _best
 from swarm_des.config import RadioConfig
+from swarm_des.errors import ProtocolError
 from swarm_des.networks import Placement, generate_network, load_network, place_network
 from swarm_des.testing import radio_configs
 from tests.protocols.kit_props import NETWORKS
@@ -236,3 +237,53 @@ def test_a_partition_that_heals_delays_but_never_breaks_the_assignment(pl30, end
     summary, sim, _ = run_tree_roles(pl30, TreeRolesParams(), seed=3, config=cfg)
     _ok(summary)
     assert min(r.final_time for r in sim.protocols) >= end
+
+
+class _ForgetsTheDisplaced(TreeRolesRobot):
+    """Planted bug: a home that takes a better ticket drops the one it held."""
+
+    def _judge(self, ctx, claim):
+        best = self.holder
+        if best is not None and (claim[0], claim[1]) > (best[0], best[1]):
+            self.holder = claim
+            self.refusals += 1
+            return
+        super()._judge(ctx, claim)
+
+
+class _FinalOneRoleEarly(TreeRolesRobot):
+    """Planted bug: the root sends Final once N - 1 roles are held."""
+
+    def _tally(self, ctx, count, k):
+        super()._tally(ctx, count, k)
+        if self.me == self.params.root and count == 0 and self._total[0] == self.n - 1:
+            self._spread_final(ctx)
+
+
+class _LosesRoutedItems(TreeRolesRobot):
+    """Planted bug: a robot that knows its role leaves (drops what it should route on)."""
+
+    def _route(self, ctx, item):
+        if self.final and item[1] != self.label:
+            return
+        super()._route(ctx, item)
+
+
+def _checks_hold(pl, robot, seed):
+    try:
+        s, *_ = run_tree_roles(pl, TreeRolesParams(patience=2), seed=seed, until=60.0, robot=robot)
+    except ProtocolError:  # a robot's own invariant tripped (the run stops there)
+        return False
+    return s["bijection"] and s["homes_agree"] and s["finished"]
+
+
+@pytest.mark.parametrize("bug", [_ForgetsTheDisplaced, _FinalOneRoleEarly, _LosesRoutedItems])
+def test_the_checks_catch_planted_bugs(bug):
+    # the checks of the tests above (one-to-one, homes agree, every robot final) fail for
+    # each broken variant on some of ten generated networks, and hold for the real robot
+    failed = 0
+    for k in range(10):
+        pl = place_network(generate_network(20 + 4 * k, 100 + k))
+        assert _checks_hold(pl, TreeRolesRobot, k), k
+        failed += not _checks_hold(pl, bug, k)
+    assert failed >= 3, failed
