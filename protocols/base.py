@@ -177,6 +177,9 @@ class StageSpec:
         The robot cannot follow an ``Advance`` past this stage without a role.
     new_cycle : bool
         The stage starts a new cycle: everything learnt before is forgotten.
+    crash_safe : bool
+        The stage survives robot crashes; a mission with crash faults refuses a plan with a
+        stage that does not.
     """
 
     name: str
@@ -188,3 +191,4 @@ class StageSpec:
     adopt: Callable[[MissionMemory, int, int], bool] | None = None
     needs_role: bool = False
     new_cycle: bool = False
+    crash_safe: bool = True

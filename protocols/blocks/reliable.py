@@ -89,8 +89,12 @@ class ReliableLinks:
         seq = self._next_seq.get(to, 0)
         self._next_seq[to] = seq + 1
         self._pending.setdefault(to, {})[seq] = (ctx.now, payload)
+        ctx.send(to, self._frame(to, seq, payload))
+
+    def _frame(self, to: int, seq: int, payload: Any) -> Data | AckedData:
+        """The frame of ``payload`` to ``to``, with the acks owed to ``to`` if delayed."""
         owed = self._owed.pop(to, None) if self.delayed else None
-        ctx.send(to, Data(seq, payload) if owed is None else AckedData(seq, payload, tuple(owed)))
+        return Data(seq, payload) if owed is None else AckedData(seq, payload, tuple(owed))
 
     def pay_acks(self, ctx: Context) -> None:
         """Send every acknowledgement still owed, one :class:`Acks` per neighbour."""
@@ -114,11 +118,7 @@ class ReliableLinks:
     def receive(self, ctx: Context, sender: int, msg: Any) -> Any | None:
         """Handle a link frame; return a payload that is new, else None."""
         if isinstance(msg, Ack):
-            pending = self._pending.get(sender)
-            if pending is not None:
-                pending.pop(msg.seq, None)
-                if not pending:
-                    del self._pending[sender]
+            self._acked(sender, (msg.seq,))
             return None
         if isinstance(msg, Acks):
             self._acked(sender, msg.seqs)
@@ -153,11 +153,7 @@ class ReliableLinks:
                 if now - sent_at >= self.rto:
                     frames[seq] = (now, payload)
                     self.retransmissions += 1
-                    owed = self._owed.pop(to, None) if self.delayed else None
-                    if owed is None:
-                        ctx.send(to, Data(seq, payload))
-                    else:
-                        ctx.send(to, AckedData(seq, payload, tuple(owed)))
+                    ctx.send(to, self._frame(to, seq, payload))
 
     def forget(self, to: int) -> None:
         """Stop retransmitting to ``to`` (presumed crashed)."""

@@ -24,6 +24,7 @@ from protocols.missions.protocol import (
     mission_factory,
     shape_outlines,
     shape_targets,
+    stage_spec,
 )
 from protocols.rules.loop_measure import (
     angle_errors,
@@ -332,10 +333,12 @@ def run_mission(
     if config is None:
         config = mission_config(n, shapes)
     stages = plan.stages if plan is not None else _MISSIONS[mission]
-    if config.faults.crashes and any(s.partition("@")[0] == "tree-roles" for s in stages):
+    fragile = [s for s in stages if not stage_spec(s).crash_safe]
+    if config.faults.crashes and fragile:
         raise ConfigError(
             f"mission {mission}: {len(config.faults.crashes)} robot crash(es) in the faults; "
-            "the tree-roles stage does not survive crashes: use the claims role assignment"
+            f"the {fragile[0]} stage does not survive crashes (for role assignment, plan the "
+            "claims stage, roles)"
         )
     if plan is None:
         targets, names = shape_targets(shapes)

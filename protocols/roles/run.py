@@ -7,6 +7,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import networkx as nx
 import numpy as np
 
 from protocols.roles.protocol import ClaimLedger, RolesParams, RolesRobot
@@ -235,7 +236,7 @@ def run_tree_roles(
         # how the roles were got: the favourite, and by an any-role ticket (a leftover)
         "first_choice": sum(r.rank == 0 for r in robots),
         "leftovers": sum(r.rank == -1 for r in robots),
-        "tree_depth": _depth(robots),
+        "tree_depth": _depth(robots, params.root),
         "sim_time": result.sim_time,
         "stop_reason": result.stop_reason,
         "wall_s": round(wall, 6),
@@ -243,17 +244,9 @@ def run_tree_roles(
     return summary, sim, result
 
 
-def _depth(robots: list[TreeRolesRobot]) -> int:
-    """The tree's depth (observer side: parents followed up to the root)."""
-    depth = [-1] * len(robots)
-    for i in range(len(robots)):
-        path = []
-        j = i
-        while j >= 0 and depth[j] < 0 and robots[j].in_tree:
-            path.append(j)
-            j = robots[j].parent
-        d = depth[j] if j >= 0 else -1
-        for k in reversed(path):
-            d += 1
-            depth[k] = d
-    return max(depth)
+def _depth(robots: list[TreeRolesRobot], root: int) -> int:
+    """The tree's depth (observer side: the robots' parent links, from the root)."""
+    tree = nx.Graph((i, r.parent) for i, r in enumerate(robots) if r.parent >= 0)
+    if root not in tree:
+        return 0
+    return max(nx.single_source_shortest_path_length(tree, root).values())

@@ -57,13 +57,13 @@ ROLES = StageSpec(
     needs_role=True,
 )
 
-#: No crashes: a crashed robot cuts its subtree off (the mission refuses the combination).
 TREE_ROLES = StageSpec(
     name="tree-roles",
     make=lambda m: TreeRolesRobot(m.plan.tree_roles),
     done=lambda protocol: bool(protocol.closed),  # final, and no item for others to route
     harvest=_take_tree_role,
     needs_role=True,
+    crash_safe=False,  # a crashed robot cuts its subtree off
 )
 
 ORDER = StageSpec(name="order", make=lambda m: _ring_wave(m, "order"), spread="wave")

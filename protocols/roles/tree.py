@@ -210,7 +210,6 @@ class TreeRolesRobot(Protocol):
         self.links = ReliableLinks(params.rto, delayed_acks=True)
         # the tree
         self.parent = -1
-        self.in_tree = False
         self._waiting: set[int] = set()
         self._sizes: dict[int, int] = {}  # child -> subtree size
         self.size = 0
@@ -252,8 +251,12 @@ class TreeRolesRobot(Protocol):
             self._ranked = _best(self._given, k)
         ctx.pause_ticks()  # the links' retransmissions run on a timer, only while needed
         if self.me == self.params.root:
-            self.in_tree = True
             self._grow(ctx)
+
+    @property
+    def in_tree(self) -> bool:
+        """Whether the tree has reached this robot (it is the root, or has a parent)."""
+        return self.parent >= 0 or self.me == self.params.root
 
     # -- the tree -------------------------------------------------------------------------
     def _grow(self, ctx: Context) -> None:
@@ -398,9 +401,8 @@ class TreeRolesRobot(Protocol):
     # -- messages -------------------------------------------------------------------------
     def on_message(self, ctx: Context, sender: int, msg: Any) -> None:
         payload = self.links.receive(ctx, sender, msg)
-        if self.links.owing and not self._flush_armed:  # the ack goes with the next flush
-            self._flush_armed = True
-            ctx.set_timer("flush", self.params.batch)
+        if self.links.owing:
+            self._arm_flush(ctx)  # the ack goes with the next flush
         if payload is None:
             return
         if isinstance(payload, Bundle):
@@ -415,7 +417,7 @@ class TreeRolesRobot(Protocol):
             if self.in_tree:
                 self._send(ctx, sender, Decline())
             else:
-                self.in_tree, self.parent = True, sender
+                self.parent = sender
                 self._grow(ctx)
         elif isinstance(payload, Subtree):
             self._sizes[sender] = payload.size
@@ -442,10 +444,13 @@ class TreeRolesRobot(Protocol):
         out = self._out.get(hop)
         if out is None:
             out = self._out[hop] = []
+        self._arm_flush(ctx)
+        return out
+
+    def _arm_flush(self, ctx: Context) -> None:
         if not self._flush_armed:
             self._flush_armed = True
             ctx.set_timer("flush", self.params.batch)
-        return out
 
     def on_timer(self, ctx: Context, name: str, data: Any) -> None:
         if name == "flush":

@@ -223,7 +223,7 @@ def test_a_robot_draws_only_its_best_preferences_with_the_right_law():
     assert all(len(set(row)) == k for row in roles.tolist())
     counts = np.bincount(roles.ravel(), minlength=n)
     assert counts.min() > 0.8 * runs * k / n and counts.max() < 1.2 * runs * k / n
-    assert _top_draws(rng, 3, 10) and len(_top_draws(rng, 3, 10)) == 3
+    assert sorted(r for r, _ in _top_draws(rng, 3, 10)) == [0, 1, 2]  # k > n: all n
 
 
 @pytest.mark.parametrize("end", [1.0, 4.0])
